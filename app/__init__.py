@@ -1,0 +1,1 @@
+"""VBT Studio, the product around vbt_core: store, server, cockpit, worker, command line."""

@@ -1,0 +1,28 @@
+"""`vbt`: the one command line. Each command group lives in its own module with a
+`register(subparsers)` function that adds its parser and sets `func`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from app.cli import bench
+
+COMMAND_MODULES = [bench]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="vbt", description="VBT Studio command line.")
+    subparsers = parser.add_subparsers(dest="command", required=True)
+    for module in COMMAND_MODULES:
+        module.register(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,54 @@
+"""Same seed, same scene; same seed and actions, same episode frame for frame."""
+
+import numpy as np
+
+from vbt_core.sim import ShirtGraspEnv, SimConfig
+from vbt_core.sim.scene import draw_scene
+
+from .conftest import act
+
+ACTIONS = [act(dx=0.05, dz=-0.05), act(dz=-0.05), act(dz=-0.05, gripper=1), act(dy=0.03, gripper=1),
+           act(dz=0.05)]
+
+
+def rollout(env, seed):
+    frames = [env.reset(seed=seed)]
+    frames += [env.step(a)[0] for a in ACTIONS]
+    return frames
+
+
+def test_same_seed_same_episode(env):
+    first, second = rollout(env, 7), rollout(env, 7)
+    for a, b in zip(first, second):
+        for key in a:
+            np.testing.assert_array_equal(a[key], b[key])
+
+
+def test_same_seed_in_a_fresh_env():
+    config = SimConfig()
+    a = ShirtGraspEnv(config)
+    b = ShirtGraspEnv(config)
+    np.testing.assert_array_equal(rollout(a, 3)[-1]["overhead"], rollout(b, 3)[-1]["overhead"])
+    a.close()
+    b.close()
+
+
+def test_different_seeds_differ():
+    config = SimConfig()
+    scenes = [draw_scene(seed, config) for seed in range(20)]
+    assert len({s.shirt_pos for s in scenes}) == 20
+    assert len({len(s.distractors) for s in scenes}) > 1
+    assert len({s.fold.kind for s in scenes}) > 2
+    assert draw_scene(5, config) == draw_scene(5, config)
+
+
+def test_state_round_trip_replays_exactly(env):
+    env.reset(seed=4)
+    env.step(ACTIONS[0])
+    saved = env.get_state()
+    expected = [env.step(a)[0]["overhead"] for a in ACTIONS[1:]]
+    env.reset(seed=9)  # another scene in between: set_state must rebuild seed 4's
+    env.set_state(saved)
+    replayed = [env.step(a)[0]["overhead"] for a in ACTIONS[1:]]
+    for a, b in zip(expected, replayed):
+        np.testing.assert_array_equal(a, b)

@@ -1,0 +1,43 @@
+"""The shirt mesh, its folds and the success rule."""
+
+import numpy as np
+import pytest
+
+from vbt_core.sim import success
+from vbt_core.sim.scene import FOLDS, Fold
+from vbt_core.sim.shirt import ShirtShape, shirt_mesh
+from vbt_core.sim.task import fold_offsets
+
+
+def edge_lengths(vertices, triangles):
+    edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    return np.linalg.norm(vertices[edges[:, 0]] - vertices[edges[:, 1]], axis=1)
+
+
+def test_shirt_is_t_shaped():
+    vertices, triangles = shirt_mesh(ShirtShape())
+    width_at_hem = np.ptp(vertices[vertices[:, 0] < vertices[:, 0].min() + 1e-9][:, 1])
+    width_at_sleeves = np.ptp(vertices[:, 1])
+    assert width_at_sleeves > width_at_hem + 0.1, "sleeves should stick out past the torso"
+    assert triangles.max() < len(vertices) and len(np.unique(triangles)) == len(vertices)
+
+
+@pytest.mark.parametrize("kind", FOLDS)
+def test_folds_keep_edge_lengths_off_the_crease(kind):
+    vertices, triangles = shirt_mesh(ShirtShape())
+    folded = vertices + fold_offsets(vertices, Fold(kind, 0.06, 0.2), layer_gap=0.0)
+    moved = np.abs(folded - vertices).max(axis=1) > 1e-9
+    assert moved.any() == (kind != "none")
+    assert moved.sum() < len(vertices) / 2, "a fold turns over the smaller part"
+    same_side = moved[triangles].all(axis=1) | ~moved[triangles].any(axis=1)
+    np.testing.assert_allclose(edge_lengths(folded, triangles[same_side]),
+                               edge_lengths(vertices, triangles[same_side]), atol=1e-9)
+
+
+def test_lift_fraction_counts_vertices_above_the_clearance():
+    vertices = np.zeros((10, 3))
+    vertices[:8, 2] = success.LIFT_CLEARANCE + 0.001
+    assert success.lift_fraction(vertices, table_z=0.0) == pytest.approx(0.8)
+    assert not success.is_success(0.8), "more than 80% is needed"
+    vertices[8, 2] = 1.0
+    assert success.is_success(success.lift_fraction(vertices, table_z=0.0))

@@ -1,0 +1,53 @@
+"""Simulator settings: one frozen dataclass, defaults chosen for speed on a laptop CPU."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+from vbt_core.sim.shirt import ShirtShape
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    # Cameras: the paper's are 360x640; 96x96 keeps rendering cheap.
+    image_height: int = 96
+    image_width: int = 96
+    # Physics: control period = timestep * substeps.
+    timestep: float = 0.005
+    substeps: int = 20
+    settle_steps: int = 80
+    max_steps: int = 100
+    # Action limits (metres per step) and the box the tool centre point must stay in.
+    max_delta: float = 0.05
+    workspace_low: tuple[float, float, float] = (0.25, -0.35, 0.008)
+    workspace_high: tuple[float, float, float] = (0.75, 0.35, 0.45)
+    start_pos: tuple[float, float, float] = (0.42, 0.0, 0.30)
+    # Cloth.
+    shirt: ShirtShape = field(default_factory=ShirtShape)
+    shirt_mass: float = 0.15
+    max_distractors: int = 4
+
+    def __post_init__(self) -> None:
+        if not (16 <= self.image_height <= 720 and 16 <= self.image_width <= 1280):
+            raise ValueError("image_height/image_width: allowed 16..720 x 16..1280")
+        if self.substeps < 1 or self.timestep <= 0:
+            raise ValueError("substeps must be >= 1 and timestep > 0")
+        if self.max_steps < 1:
+            raise ValueError("max_steps must be >= 1")
+
+    @property
+    def control_dt(self) -> float:
+        return self.timestep * self.substeps
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "SimConfig":
+        data = dict(data)
+        if isinstance(data.get("shirt"), dict):
+            data["shirt"] = ShirtShape(**data["shirt"])
+        for key in ("workspace_low", "workspace_high", "start_pos"):
+            if key in data:
+                data[key] = tuple(data[key])
+        return cls(**data)

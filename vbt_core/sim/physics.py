@@ -1,0 +1,99 @@
+"""MuJoCo model and data, with named questions about the state (dm_control's Physics idea)."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from vbt_core.sim import success
+from vbt_core.sim.scene import SHIRT_NAME, TABLE_Z
+
+ARM_JOINTS = ("shoulder_pan", "shoulder_lift", "elbow", "wrist_1", "wrist_2", "wrist_3")
+FINGER_JOINTS = ("finger_left", "finger_right")
+FINGER_OPEN = 0.045
+FINGER_CLOSED = -0.01  # beyond the joint limit, so a closed grip pushes at the force limit
+
+
+class Physics:
+    def __init__(self, model: mujoco.MjModel):
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self._tcp = model.site("tcp").id
+        self._arm_qpos = np.array([model.joint(j).qposadr[0] for j in ARM_JOINTS])
+        self._finger_qpos = np.array([model.joint(j).qposadr[0] for j in FINGER_JOINTS])
+        self._arm_act = np.array([model.actuator(j).id for j in ARM_JOINTS])
+        self._finger_act = np.array([model.actuator(j).id for j in FINGER_JOINTS])
+        self._pads = {model.geom("pad_left").id, model.geom("pad_right").id}
+        self._shirt = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, SHIRT_NAME)
+        start = model.flex_vertadr[self._shirt]
+        self._shirt_verts = slice(start, start + model.flex_vertnum[self._shirt])
+        bodies = model.flex_vertbodyid[self._shirt_verts]
+        self.shirt_qpos = np.concatenate(
+            [np.arange(3) + model.jnt_qposadr[model.body_jntadr[b]] for b in bodies])
+        self._state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
+
+    # -- robot -------------------------------------------------------------------------
+    def ee_pos(self) -> np.ndarray:
+        return self.data.site_xpos[self._tcp].copy()
+
+    def ee_rotation(self) -> np.ndarray:
+        return self.data.site_xmat[self._tcp].reshape(3, 3).copy()
+
+    def arm_qpos(self) -> np.ndarray:
+        return self.data.qpos[self._arm_qpos].copy()
+
+    def place_robot(self, q: np.ndarray) -> None:
+        """Teleport the arm to joint angles q with the gripper open, and hold it there."""
+        self.data.qpos[self._arm_qpos] = q
+        self.data.ctrl[self._arm_act] = q
+        self.data.qpos[self._finger_qpos] = FINGER_OPEN
+        self.command_gripper(False)
+
+    def arm_command(self) -> np.ndarray:
+        return self.data.ctrl[self._arm_act].copy()
+
+    def command_arm(self, q: np.ndarray) -> None:
+        self.data.ctrl[self._arm_act] = q
+
+    def command_gripper(self, closed: bool) -> None:
+        self.data.ctrl[self._finger_act] = FINGER_CLOSED if closed else FINGER_OPEN
+
+    def finger_opening(self) -> float:
+        """Distance the two fingers stand apart beyond fully closed, in metres."""
+        return float(self.data.qpos[self._finger_qpos].sum())
+
+    # -- shirt -------------------------------------------------------------------------
+    def shirt_vertices(self) -> np.ndarray:
+        """World positions (N, 3) of the cloth's vertices. Privileged: not an observation."""
+        return self.data.flexvert_xpos[self._shirt_verts].copy()
+
+    def lift_fraction(self) -> float:
+        return success.lift_fraction(self.shirt_vertices(), TABLE_Z)
+
+    def shirt_grasped(self) -> bool:
+        """True when both finger pads touch the cloth: the shirt is held between the fingers."""
+        touching = set()
+        contact = self.data.contact
+        for i in range(self.data.ncon):
+            if self._shirt in contact.flex[i]:
+                touching.update(g for g in contact.geom[i] if g in self._pads)
+        return touching == self._pads
+
+    # -- stepping and state ------------------------------------------------------------
+    def forward(self) -> None:
+        mujoco.mj_forward(self.model, self.data)
+
+    def step(self, n: int) -> None:
+        mujoco.mj_step(self.model, self.data, nstep=n)
+
+    def get_state(self) -> np.ndarray:
+        state = np.empty(mujoco.mj_stateSize(self.model, self._state_spec))
+        mujoco.mj_getState(self.model, self.data, state, self._state_spec)
+        return state
+
+    def set_state(self, state: np.ndarray) -> None:
+        expected = mujoco.mj_stateSize(self.model, self._state_spec)
+        if np.shape(state) != (expected,):
+            raise ValueError(f"state: expected shape ({expected},) for this scene, got {np.shape(state)}")
+        mujoco.mj_setState(self.model, self.data, np.asarray(state, dtype=np.float64), self._state_spec)
+        mujoco.mj_forward(self.model, self.data)
