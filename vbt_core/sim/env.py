@@ -54,7 +54,8 @@ class ShirtGraspEnv:
         start = np.asarray(self.config.start_pos, dtype=np.float64)
         q = self.controller.solve(self.controller.home, start)
         self.physics.place_robot(q)
-        task.initialize_episode(self.physics, self.scene, self._rest_mesh, self.config.settle_steps)
+        task.initialize_episode(self.physics, self.scene, self._rest_mesh, self.config.shirt.spacing,
+                                self.config.settle_steps)
         self._target = start
         self._gripper_closed = 0
         self.step_count = 0
@@ -116,6 +117,8 @@ class ShirtGraspEnv:
         """Cloth vertices, tool target and gripper state from the simulator's ground truth."""
         return {
             "shirt_vertices": self.physics.shirt_vertices(),
+            "grasp_point": self.physics.grasp_point(),
+            "distractors": self.physics.distractor_positions(),
             "ee_pos": self.physics.ee_pos(),
             "target": self._target.copy(),
             "finger_opening": self.physics.finger_opening(),

@@ -24,6 +24,10 @@ class Physics:
         self._arm_act = np.array([model.actuator(j).id for j in ARM_JOINTS])
         self._finger_act = np.array([model.actuator(j).id for j in FINGER_JOINTS])
         self._pads = {model.geom("pad_left").id, model.geom("pad_right").id}
+        self._table = model.geom("table").id
+        self._distractor_bodies = [b for b in range(model.nbody)
+                                   if model.body(b).name.startswith("distractor_")]
+        self._distractors = {g for g in range(model.ngeom) if model.geom_bodyid[g] in self._distractor_bodies}
         self._shirt = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_FLEX, SHIRT_NAME)
         start = model.flex_vertadr[self._shirt]
         self._shirt_verts = slice(start, start + model.flex_vertnum[self._shirt])
@@ -72,12 +76,40 @@ class Physics:
 
     def shirt_grasped(self) -> bool:
         """True when both finger pads touch the cloth: the shirt is held between the fingers."""
-        touching = set()
+        pads = set()
         contact = self.data.contact
         for i in range(self.data.ncon):
             if self._shirt in contact.flex[i]:
-                touching.update(g for g in contact.geom[i] if g in self._pads)
-        return touching == self._pads
+                pads.update(g for g in contact.geom[i] if g in self._pads)
+        return pads == self._pads
+
+    def grasp_point(self) -> np.ndarray:
+        """A good place to pinch: the cloth vertex nearest the cloth's centroid (privileged)."""
+        vertices = self.shirt_vertices()
+        centre = vertices.mean(axis=0)
+        return vertices[np.argmin(np.linalg.norm(vertices[:, :2] - centre[:2], axis=1))]
+
+    def distractor_positions(self) -> np.ndarray:
+        """World positions (K, 3) of the distractor objects (privileged)."""
+        return self.data.xpos[self._distractor_bodies].copy().reshape(-1, 3)
+
+    def touching(self) -> list[str]:
+        """What the finger pads touch, sorted: any of "distractor", "shirt", "table"."""
+        touched = set()
+        contact = self.data.contact
+        for i in range(self.data.ncon):
+            geoms = contact.geom[i]
+            if not (geoms[0] in self._pads or geoms[1] in self._pads):
+                continue
+            if self._shirt in contact.flex[i]:
+                touched.add("shirt")
+                continue
+            other = geoms[1] if geoms[0] in self._pads else geoms[0]
+            if other == self._table:
+                touched.add("table")
+            elif other in self._distractors:
+                touched.add("distractor")
+        return sorted(touched)
 
     # -- stepping and state ------------------------------------------------------------
     def forward(self) -> None:

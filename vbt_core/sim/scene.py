@@ -24,16 +24,15 @@ PALETTE = [
     (0.6, 0.3, 0.7), (0.9, 0.9, 0.88), (0.1, 0.1, 0.1), (0.8, 0.4, 0.6),
 ]
 SHAPES = ("box", "cylinder", "sphere")
-FOLDS = ("none", "hem", "left_sleeve", "right_sleeve", "corner")
+FOLDS = ("none", "hem", "collar", "left_sleeve", "right_sleeve")
 
 
 @dataclass(frozen=True)
 class Fold:
-    """How the shirt lies folded: which part is folded over, how deep (m), line tilt (rad)."""
+    """How the shirt lies folded: which part is turned over, and how many grid rows of it."""
 
     kind: str
-    depth: float
-    tilt: float
+    rows: int
 
 
 @dataclass(frozen=True)
@@ -64,8 +63,7 @@ def draw_scene(seed: int, config: SimConfig) -> SceneSpec:
     rng = np.random.default_rng(seed)
     shirt_pos = (float(rng.uniform(0.45, 0.55)), float(rng.uniform(-0.06, 0.06)))
     shirt_yaw = float(rng.uniform(-0.5, 0.5))
-    fold = Fold(FOLDS[int(rng.integers(len(FOLDS)))], float(rng.uniform(0.03, 0.08)),
-                float(rng.uniform(-0.3, 0.3)))
+    fold = Fold(FOLDS[int(rng.integers(len(FOLDS)))], int(rng.integers(1, 4)))
     distractors = []
     for _ in range(int(rng.integers(0, config.max_distractors + 1))):
         shape = SHAPES[int(rng.integers(len(SHAPES)))]

@@ -1,7 +1,8 @@
 """The task's success rule, in one place.
 
-A shirt vertex counts as lifted when it is more than LIFT_CLEARANCE above the table top
-(the cloth is 6 mm thick, so a vertex resting on the table sits 3 mm above it). The episode
+A shirt vertex counts as lifted when it is more than LIFT_CLEARANCE above the table top.
+A vertex resting on the table sits 3 mm up (the cloth is 6 mm thick) and one on a folded
+layer about 1 cm up; 5 cm is clear of any fold or crease the scenes start with. The episode
 succeeds when more than SUCCESS_FRACTION of the vertices are lifted: the paper's "more than
 80% of the shirt off the table". Vertices are spread evenly over the cloth (a regular grid),
 so the vertex fraction is the area fraction.
@@ -11,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-LIFT_CLEARANCE = 0.03
+LIFT_CLEARANCE = 0.05
 SUCCESS_FRACTION = 0.8
 
 

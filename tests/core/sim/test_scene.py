@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from vbt_core.sim import success
+from vbt_core.sim import ShirtGraspEnv, SimConfig, success
 from vbt_core.sim.scene import FOLDS, Fold
 from vbt_core.sim.shirt import ShirtShape, shirt_mesh
 from vbt_core.sim.task import fold_offsets
@@ -23,15 +23,24 @@ def test_shirt_is_t_shaped():
 
 
 @pytest.mark.parametrize("kind", FOLDS)
-def test_folds_keep_edge_lengths_off_the_crease(kind):
-    vertices, triangles = shirt_mesh(ShirtShape())
-    folded = vertices + fold_offsets(vertices, Fold(kind, 0.06, 0.2), layer_gap=0.0)
+@pytest.mark.parametrize("rows", [1, 3])
+def test_folds_keep_every_edge_length(kind, rows):
+    shape = ShirtShape()
+    vertices, triangles = shirt_mesh(shape)
+    folded = vertices + fold_offsets(vertices, Fold(kind, rows), shape.spacing, layer_gap=0.0)
     moved = np.abs(folded - vertices).max(axis=1) > 1e-9
     assert moved.any() == (kind != "none")
     assert moved.sum() < len(vertices) / 2, "a fold turns over the smaller part"
-    same_side = moved[triangles].all(axis=1) | ~moved[triangles].any(axis=1)
-    np.testing.assert_allclose(edge_lengths(folded, triangles[same_side]),
-                               edge_lengths(vertices, triangles[same_side]), atol=1e-9)
+    np.testing.assert_allclose(edge_lengths(folded, triangles), edge_lengths(vertices, triangles), atol=1e-9)
+
+
+def test_scenes_start_with_nothing_lifted():
+    env = ShirtGraspEnv(SimConfig(image_height=16, image_width=16))
+    for seed in range(12):
+        env.reset(seed=seed)
+        vertices = env.privileged()["shirt_vertices"]
+        assert vertices[:, 2].max() < success.LIFT_CLEARANCE / 2, f"seed {seed}: {env.scene.fold}"
+    env.close()
 
 
 def test_lift_fraction_counts_vertices_above_the_clearance():

@@ -51,7 +51,7 @@
     <geom name="table_leg" type="box" size="0.5 0.45 0.36" pos="0.45 0 -0.39" rgba="0.5 0.42 0.32 1"
           contype="0" conaffinity="0"/>
 
-    <camera name="overhead" pos="1.02 0 0.72" xyaxes="0 1 0 -0.72 0 0.52" fovy="52"/>
+    <camera name="overhead" pos="1.02 0 0.72" xyaxes="0 1 0 -0.72 0 0.52" fovy="42"/>
 
     <body name="base" pos="0 0 0" childclass="arm">
       <geom type="cylinder" size="0.075 0.045" pos="0 0 0.045"/>
