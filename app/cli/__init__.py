@@ -6,9 +6,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from app.cli import bench
+from app.cli import bench, collect, dataset, db, episodes, serve, users
 
-COMMAND_MODULES = [bench]
+COMMAND_MODULES = [serve, users, collect, episodes, dataset, db, bench]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,48 @@
+"""Typed dependencies for the routes: a DB session, the current user, role checks."""
+
+from __future__ import annotations
+
+from typing import Annotated, Callable, Iterator
+
+from fastapi import Depends, HTTPException, Request, status
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from sqlalchemy.orm import Session
+
+from app.auth import authenticate
+from app.db.models import User
+
+bearer = HTTPBearer(auto_error=False)
+
+
+def get_db(request: Request) -> Iterator[Session]:
+    with request.app.state.sessions() as session:
+        yield session
+
+
+SessionDep = Annotated[Session, Depends(get_db)]
+
+
+def get_current_user(session: SessionDep,
+                     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)]) -> User:
+    user = authenticate(session, credentials.credentials if credentials else None)
+    if user is None:
+        raise HTTPException(status.HTTP_401_UNAUTHORIZED, "a valid token is required: Authorization: Bearer <token>",
+                            headers={"WWW-Authenticate": "Bearer"})
+    return user
+
+
+CurrentUser = Annotated[User, Depends(get_current_user)]
+
+
+def require_role(*roles: str) -> Callable[[User], User]:
+    """A dependency that lets through only users with one of `roles` (admins always)."""
+    def check(user: CurrentUser) -> User:
+        if user.role != "admin" and user.role not in roles:
+            raise HTTPException(status.HTTP_403_FORBIDDEN, f"role {user.role!r} may not do this; needs one of "
+                                                           f"{', '.join(('admin',) + roles)}")
+        return user
+    return check
+
+
+AdminUser = Annotated[User, Depends(require_role())]
+ResearcherUser = Annotated[User, Depends(require_role("researcher"))]

@@ -1,0 +1,29 @@
+"""The FastAPI app: REST under /api, OpenAPI at /docs, the pages of static/ at /."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from fastapi import FastAPI
+from fastapi.staticfiles import StaticFiles
+from sqlalchemy.orm import Session, sessionmaker
+
+from app.api.routes import episodes, health, users
+
+STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
+
+
+def create_app(sessions: sessionmaker[Session], cockpit_url: str = "") -> FastAPI:
+    app = FastAPI(title="VBT Studio", version="0.1.0")
+    app.state.sessions = sessions
+    app.state.cockpit_url = cockpit_url
+    for module in (health, users, episodes):
+        app.include_router(module.router, prefix="/api")
+
+    @app.get("/api/config", tags=["health"])
+    def config() -> dict:
+        """Open: where the cockpit is, for the landing page's link."""
+        return {"cockpit_url": app.state.cockpit_url}
+
+    app.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="static")
+    return app

@@ -1,0 +1,63 @@
+"""Users' tokens: made once, shown once, stored hashed.
+
+Tokens are 192 random bits, so a plain SHA-256 of them cannot be brute-forced; a slow password
+hash would only slow every request down.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import secrets
+from pathlib import Path
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from app.db.models import ROLES, User
+
+ADMIN_NAME = "admin"
+ADMIN_TOKEN_FILE = "admin-token"
+
+
+def new_token() -> str:
+    return secrets.token_urlsafe(24)
+
+
+def hash_token(token: str) -> str:
+    return hashlib.sha256(token.encode()).hexdigest()
+
+
+def add_user(session: Session, name: str, role: str) -> str:
+    """Create a user and return their token (the only time it exists in clear)."""
+    if role not in ROLES:
+        raise ValueError(f"role: expected one of {', '.join(ROLES)}, got {role!r}")
+    if not name or len(name) > 64 or not name.replace("-", "").replace("_", "").replace(".", "").isalnum():
+        raise ValueError(f"name: expected 1..64 letters, digits, '-', '_' or '.', got {name!r}")
+    if session.scalar(select(User).where(User.name == name)) is not None:
+        raise ValueError(f"name: a user called {name!r} already exists")
+    token = new_token()
+    session.add(User(name=name, role=role, token_hash=hash_token(token)))
+    session.flush()
+    return token
+
+
+def authenticate(session: Session, token: str | None) -> User | None:
+    if not token:
+        return None
+    return session.scalar(select(User).where(User.token_hash == hash_token(token)))
+
+
+def ensure_admin(session: Session, data_dir: Path) -> str | None:
+    """On a first start (no admin yet), create `admin`, write its token to
+    data_dir/admin-token (mode 0600) and return it; otherwise None."""
+    if session.scalar(select(User).where(User.role == "admin")) is not None:
+        return None
+    token = add_user(session, ADMIN_NAME, "admin")
+    data_dir.mkdir(parents=True, exist_ok=True)
+    path = data_dir / ADMIN_TOKEN_FILE
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w") as f:
+        f.write(token + "\n")
+    os.chmod(path, 0o600)
+    return token

@@ -1,0 +1,41 @@
+"""`vbt collect --protocol P --episodes N [--seed S]`: scripted episodes into the store."""
+
+from __future__ import annotations
+
+import argparse
+
+from tqdm import tqdm
+
+from app.collect import collect_scripted
+from app.db.migrate import open_store
+from vbt_core.protocols import PROTOCOLS
+from vbt_core.sim import ShirtGraspEnv, SimConfig
+
+
+def collect(args: argparse.Namespace) -> int:
+    if args.episodes < 1:
+        raise SystemExit("vbt collect: --episodes must be >= 1")
+    sessions = open_store()
+    env = ShirtGraspEnv(SimConfig(image_height=args.image_size, image_width=args.image_size))
+    seeds = range(args.seed, args.seed + args.episodes)
+    conforming = successes = 0
+    with tqdm(total=args.episodes, desc=f"collect {args.protocol}", unit="episode") as bar:
+        for episode_id, result in collect_scripted(sessions, env, args.protocol, seeds):
+            conforming += result.conforms
+            successes += result.success
+            bar.update(1)
+            bar.set_postfix(id=episode_id, conforming=conforming, success=successes)
+    env.close()
+    print(f"stored {args.episodes} {args.protocol} episodes: {conforming} conforming, {successes} successful")
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser("collect", help="record episodes with the scripted operator")
+    parser.add_argument("--protocol", required=True, choices=sorted(PROTOCOLS))
+    parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument("--seed", type=int, default=0, help="first scene seed; episode i uses seed+i")
+    parser.add_argument("--operator", choices=["scripted"], default="scripted",
+                        help="who acts (humans use the cockpit)")
+    parser.add_argument("--image-size", type=int, default=96, help="camera images are size x size")
+    parser.set_defaults(func=collect)

@@ -1,0 +1,88 @@
+"""Datasets in the store: draw one from the episodes (vbt_core.data.mixing does the choosing),
+keep it as a named version with its split, and read its success labels back.
+
+A label source maps episode ids to success labels; rewards are computed from them when the
+dataset is loaded, never stored, so one set of episodes can be trained under any source.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable, Mapping, Sequence
+
+from sqlalchemy import select
+from sqlalchemy.orm import InstrumentedAttribute, Session
+
+from app.db.models import Dataset, DatasetEpisode, Episode
+from app.db.queries import isoformat, next_dataset_version
+from vbt_core.data.mixing import EpisodeSummary, plan_dataset
+
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$")
+USABLE_STATUSES = ("complete",)
+
+
+def _column_labels(column: InstrumentedAttribute) -> Callable[[Session, Sequence[int]], dict[int, bool]]:
+    def labels(session: Session, episode_ids: Sequence[int]) -> dict[int, bool]:
+        rows = session.execute(select(Episode.id, column)
+                               .where(Episode.id.in_(list(episode_ids)), column.is_not(None)))
+        return {episode_id: bool(label) for episode_id, label in rows}
+    return labels
+
+
+# "majority" (labeler votes) joins when the labeling issue adds its votes table.
+LABELERS: dict[str, Callable[[Session, Sequence[int]], dict[int, bool]]] = {
+    "simulator": _column_labels(Episode.success),
+    "operator": _column_labels(Episode.operator_success),
+}
+
+
+def episode_labels(session: Session, episode_ids: Sequence[int], source: str) -> dict[int, bool]:
+    """{episode id: success} under `source`; episodes without a label are left out."""
+    if source not in LABELERS:
+        raise ValueError(f"label_source: expected one of {', '.join(LABELERS)}, got {source!r}")
+    return LABELERS[source](session, episode_ids)
+
+
+def usable_summaries(session: Session, protocols: Sequence[str], label_source: str) -> list[EpisodeSummary]:
+    """Complete episodes of `protocols` that have a label under `label_source`."""
+    rows = session.execute(select(Episode.id, Episode.protocol, Episode.num_steps)
+                           .where(Episode.protocol.in_(list(protocols)),
+                                  Episode.status.in_(USABLE_STATUSES), Episode.num_steps > 0)).all()
+    labelled = episode_labels(session, [r.id for r in rows], label_source)
+    return [EpisodeSummary(r.id, r.protocol, r.num_steps) for r in rows if r.id in labelled]
+
+
+def create_dataset(session: Session, name: str, mix: Mapping[str, float], steps: int,
+                   holdout: float = 0.0, seed: int = 0, label_source: str = "simulator") -> Dataset:
+    """Draw and add (not commit) the next version of dataset `name`. ValueError naming the
+    field if the request is bad or cannot be met; nothing is added then."""
+    if not NAME_PATTERN.match(name or ""):
+        raise ValueError(f"name: expected 1..128 of letters, digits, '_', '.', '-' "
+                         f"(starting with a letter or digit), got {name!r}")
+    if label_source not in LABELERS:
+        raise ValueError(f"label_source: expected one of {', '.join(LABELERS)}, got {label_source!r}")
+    try:
+        plan = plan_dataset(usable_summaries(session, list(mix), label_source), dict(mix), steps,
+                            holdout, seed)
+    except ValueError as error:  # say what "usable" means here for a component short of steps
+        if not str(error).startswith("mix:"):
+            raise
+        raise ValueError(f"{error} (usable: complete, with a {label_source} label)") from None
+    spec = {"mix": dict(mix), "steps": steps, "holdout": holdout, "seed": seed,
+            "train_episodes": len(plan.train), "heldout_episodes": len(plan.heldout),
+            "train_steps": plan.train_steps, "heldout_steps": plan.heldout_steps,
+            "steps_by_protocol": plan.steps_by_protocol}
+    dataset = Dataset(name=name, version=next_dataset_version(session, name),
+                      label_source=label_source, spec=spec)
+    dataset.members = ([DatasetEpisode(episode_id=i, split="train") for i in plan.train]
+                       + [DatasetEpisode(episode_id=i, split="heldout") for i in plan.heldout])
+    session.add(dataset)
+    session.flush()
+    return dataset
+
+
+def dataset_to_dict(dataset: Dataset) -> dict:
+    """The public JSON shape of a dataset (`vbt dataset list --json`)."""
+    return {"id": dataset.id, "name": dataset.name, "version": dataset.version,
+            "label_source": dataset.label_source, "created_at": isoformat(dataset.created_at),
+            **dataset.spec}

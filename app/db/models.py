@@ -1,0 +1,178 @@
+"""Table models. Portable types only (Integer, BigInteger, String, Float, Boolean, JSON,
+LargeBinary, DateTime) so the same schema runs on SQLite and PostgreSQL.
+
+An episode of T steps has T rows in `steps` (action i, what it earned, the physics state
+after it) and T + 1 rows in `frames` (observation 0..T: both cameras as PNG and the
+proprioception), because a learner needs o_0..o_T; proprio lives with the frames for that
+reason. Deleting an episode is explicit and cascades to its steps, frames and key events;
+an episode that belongs to a dataset cannot be deleted (RESTRICT), so datasets never change
+behind their users' backs.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime, timezone
+from typing import Any
+
+from sqlalchemy import (
+    JSON,
+    BigInteger,
+    Boolean,
+    CheckConstraint,
+    DateTime,
+    Float,
+    ForeignKey,
+    Integer,
+    LargeBinary,
+    MetaData,
+    String,
+    UniqueConstraint,
+)
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
+
+from vbt_core.protocols import PROTOCOLS as PROTOCOL_CLASSES
+
+ROLES = ("operator", "labeler", "researcher", "admin")
+PROTOCOLS = tuple(PROTOCOL_CLASSES)
+EPISODE_STATUSES = ("recording", "complete", "discarded", "incomplete")
+FINISHED_STATUSES = ("complete", "discarded")
+LABEL_SOURCES = ("simulator", "operator", "majority")
+SPLITS = ("train", "heldout")
+
+# Named constraints: Alembic (batch mode on SQLite included) can only drop what has a name.
+NAMING_CONVENTION = {
+    "ix": "ix_%(column_0_label)s",
+    "uq": "uq_%(table_name)s_%(column_0_N_name)s",
+    "ck": "ck_%(table_name)s_%(constraint_name)s",
+    "fk": "fk_%(table_name)s_%(column_0_name)s_%(referred_table_name)s",
+    "pk": "pk_%(table_name)s",
+}
+
+
+def utcnow() -> datetime:
+    return datetime.now(timezone.utc)
+
+
+def one_of(column: str, values: tuple[str, ...]) -> str:
+    return f"{column} IN ({', '.join(repr(v) for v in values)})"
+
+
+class Base(DeclarativeBase):
+    metadata = MetaData(naming_convention=NAMING_CONVENTION)
+    type_annotation_map = {dict[str, Any]: JSON, datetime: DateTime(timezone=True)}
+
+
+class User(Base):
+    __tablename__ = "users"
+    __table_args__ = (CheckConstraint(one_of("role", ROLES), name="role"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    name: Mapped[str] = mapped_column(String(64), unique=True)
+    role: Mapped[str] = mapped_column(String(16), default="operator")
+    token_hash: Mapped[str | None] = mapped_column(String(255))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class Episode(Base):
+    __tablename__ = "episodes"
+    __table_args__ = (CheckConstraint(one_of("status", EPISODE_STATUSES), name="status"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    protocol: Mapped[str] = mapped_column(String(32), index=True)
+    operator_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="RESTRICT"), index=True)
+    seed: Mapped[int] = mapped_column(BigInteger)
+    sim_config: Mapped[dict[str, Any]]
+    status: Mapped[str] = mapped_column(String(16), index=True, default="recording")
+    # Simulator ground truth, and what the operator said (None: not asked).
+    success: Mapped[bool | None] = mapped_column(Boolean)
+    lift_fraction: Mapped[float | None] = mapped_column(Float)
+    operator_success: Mapped[bool | None] = mapped_column(Boolean)
+    num_steps: Mapped[int] = mapped_column(Integer, default=0)
+    started_at: Mapped[datetime] = mapped_column(default=utcnow)
+    ended_at: Mapped[datetime | None]
+    # "host:pid" of the process writing a `recording` episode, so a restart elsewhere does
+    # not mark a live episode incomplete.
+    recorder: Mapped[str | None] = mapped_column(String(128))
+
+    operator: Mapped[User] = relationship(lazy="joined")
+    key_events: Mapped[list[KeyEvent]] = relationship(order_by="KeyEvent.step",
+                                                      cascade="all, delete-orphan",
+                                                      passive_deletes=True)
+
+
+class Step(Base):
+    """Transition `index`: action a_i taken in observation i, leading to observation i + 1."""
+
+    __tablename__ = "steps"
+
+    episode_id: Mapped[int] = mapped_column(ForeignKey("episodes.id", ondelete="CASCADE"),
+                                            primary_key=True)
+    index: Mapped[int] = mapped_column(Integer, primary_key=True)
+    dx: Mapped[float] = mapped_column(Float)
+    dy: Mapped[float] = mapped_column(Float)
+    dz: Mapped[float] = mapped_column(Float)
+    gripper: Mapped[float] = mapped_column(Float)
+    terminate: Mapped[float] = mapped_column(Float)
+    reward: Mapped[float] = mapped_column(Float)
+    terminal: Mapped[bool] = mapped_column(Boolean)
+    truncated: Mapped[bool] = mapped_column(Boolean)
+    phase: Mapped[str] = mapped_column(String(32))
+    # zlib-compressed float64 physics state after the action (vbt_core.data.codec).
+    physics: Mapped[bytes] = mapped_column(LargeBinary)
+    info: Mapped[dict[str, Any]]
+
+
+class Frame(Base):
+    """Observation `index` (0..T): both cameras as PNG, and the proprioception."""
+
+    __tablename__ = "frames"
+
+    episode_id: Mapped[int] = mapped_column(ForeignKey("episodes.id", ondelete="CASCADE"),
+                                            primary_key=True)
+    index: Mapped[int] = mapped_column(Integer, primary_key=True)
+    wrist: Mapped[bytes] = mapped_column(LargeBinary)
+    overhead: Mapped[bytes] = mapped_column(LargeBinary)
+    ee_x: Mapped[float] = mapped_column(Float)
+    ee_y: Mapped[float] = mapped_column(Float)
+    ee_z: Mapped[float] = mapped_column(Float)
+    gripper_closed: Mapped[bool] = mapped_column(Boolean)
+
+
+class KeyEvent(Base):
+    __tablename__ = "key_events"
+    __table_args__ = (UniqueConstraint("episode_id", "step", "kind"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    episode_id: Mapped[int] = mapped_column(ForeignKey("episodes.id", ondelete="CASCADE"), index=True)
+    step: Mapped[int] = mapped_column(Integer)
+    kind: Mapped[str] = mapped_column(String(32))
+
+
+class Dataset(Base):
+    """A named, versioned set of episodes; `spec` keeps how it was drawn (mix, steps,
+    holdout, seed) and what came out, so it can be explained and redrawn."""
+
+    __tablename__ = "datasets"
+    __table_args__ = (UniqueConstraint("name", "version"),
+                      CheckConstraint(one_of("label_source", LABEL_SOURCES), name="label_source"))
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    name: Mapped[str] = mapped_column(String(128))
+    version: Mapped[int] = mapped_column(Integer)
+    label_source: Mapped[str] = mapped_column(String(16))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    spec: Mapped[dict[str, Any]]
+
+    members: Mapped[list[DatasetEpisode]] = relationship(cascade="all, delete-orphan",
+                                                         passive_deletes=True)
+
+
+class DatasetEpisode(Base):
+    __tablename__ = "dataset_episodes"
+    __table_args__ = (CheckConstraint(one_of("split", SPLITS), name="split"),)
+
+    dataset_id: Mapped[int] = mapped_column(ForeignKey("datasets.id", ondelete="CASCADE"),
+                                            primary_key=True)
+    episode_id: Mapped[int] = mapped_column(ForeignKey("episodes.id", ondelete="RESTRICT"),
+                                            primary_key=True, index=True)
+    split: Mapped[str] = mapped_column(String(8))

@@ -1,0 +1,88 @@
+"""Reads and small writes over the store, shared by the recorder, the CLI and (later) the API."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from datetime import datetime, timezone
+
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session, selectinload
+
+from app.db.models import ROLES, Dataset, DatasetEpisode, Episode, User
+
+
+def get_or_create_user(session: Session, name: str, role: str = "operator") -> User:
+    """The user called `name`; created with `role` if there is none yet."""
+    if not name or len(name) > 64:
+        raise ValueError(f"operator: expected a name of 1..64 characters, got {name!r}")
+    if role not in ROLES:
+        raise ValueError(f"role: expected one of {', '.join(ROLES)}, got {role!r}")
+    user = session.scalar(select(User).where(User.name == name))
+    if user is None:
+        user = User(name=name, role=role)
+        session.add(user)
+        session.flush()
+    return user
+
+
+def list_episodes(session: Session, protocol: str | None = None,
+                  statuses: Sequence[str] | None = None) -> list[Episode]:
+    """Episodes by id, with operator and key events loaded."""
+    query = select(Episode).options(selectinload(Episode.key_events)).order_by(Episode.id)
+    if protocol is not None:
+        query = query.where(Episode.protocol == protocol)
+    if statuses is not None:
+        query = query.where(Episode.status.in_(statuses))
+    return list(session.scalars(query))
+
+
+def isoformat(moment: datetime | None) -> str | None:
+    """ISO 8601 in UTC; SQLite hands back naive datetimes (stored as UTC), PostgreSQL aware ones."""
+    if moment is None:
+        return None
+    return (moment if moment.tzinfo else moment.replace(tzinfo=timezone.utc)).isoformat()
+
+
+def episode_to_dict(episode: Episode) -> dict:
+    """The public JSON shape of an episode (`vbt episodes --json`)."""
+    return {
+        "id": episode.id,
+        "protocol": episode.protocol,
+        "operator": episode.operator.name,
+        "status": episode.status,
+        "num_steps": episode.num_steps,
+        "success": episode.success,
+        "lift_fraction": episode.lift_fraction,
+        "operator_success": episode.operator_success,
+        "seed": episode.seed,
+        "started_at": isoformat(episode.started_at),
+        "ended_at": isoformat(episode.ended_at),
+        "key_events": [{"step": e.step, "kind": e.kind} for e in episode.key_events],
+    }
+
+
+def next_dataset_version(session: Session, name: str) -> int:
+    latest = session.scalar(select(func.max(Dataset.version)).where(Dataset.name == name))
+    return (latest or 0) + 1
+
+
+def get_dataset(session: Session, name: str, version: int | None = None) -> Dataset:
+    """Dataset `name` at `version` (default: the latest); LookupError if there is none."""
+    query = select(Dataset).where(Dataset.name == name)
+    query = query.where(Dataset.version == version) if version is not None else query
+    dataset = session.scalar(query.order_by(Dataset.version.desc()).limit(1))
+    if dataset is None:
+        wanted = f"{name!r}" + (f" version {version}" if version is not None else "")
+        raise LookupError(f"dataset: no dataset {wanted}")
+    return dataset
+
+
+def dataset_episode_ids(session: Session, dataset_id: int, split: str | None = None) -> list[int]:
+    query = select(DatasetEpisode.episode_id).where(DatasetEpisode.dataset_id == dataset_id)
+    if split is not None:
+        query = query.where(DatasetEpisode.split == split)
+    return list(session.scalars(query.order_by(DatasetEpisode.episode_id)))
+
+
+def list_datasets(session: Session) -> list[Dataset]:
+    return list(session.scalars(select(Dataset).order_by(Dataset.name, Dataset.version)))

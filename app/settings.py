@@ -1,0 +1,27 @@
+"""The one settings object: environment variables with the VBT_ prefix, laptop defaults.
+
+Later parts add their fields here (API host and port, worker options, ...)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="VBT_", extra="ignore")
+
+    # Any SQLAlchemy URL; PostgreSQL e.g. postgresql+psycopg://user:pw@host/vbt.
+    database_url: str = "sqlite:///./vbt-data/vbt.db"
+    data_dir: Path = Path("./vbt-data")
+    # The server: REST API and pages, and the viser cockpit, on loopback by default.
+    host: str = "127.0.0.1"
+    api_port: int = 8000
+    cockpit_port: int = 8080
+
+
+def get_settings() -> Settings:
+    """Read afresh on each call (it is cheap), so a test or a subprocess that sets VBT_*
+    variables sees them without cache juggling."""
+    return Settings()

@@ -1,0 +1,1 @@
+"""The browser cockpit: teleoperating the simulated robot with protocol guidance (viser)."""

@@ -1,0 +1,205 @@
+"""The cockpit server: one viser server, one login and TeleopSession per browser tab.
+
+Keys (viser commands): W/S move +x/-x (away from / toward the robot base), A/D +y/-y,
+R/F up/down, Space toggles the gripper, Enter terminates. Every key has a button too.
+"""
+
+from __future__ import annotations
+
+import threading
+from typing import Callable
+
+import numpy as np
+import viser
+
+from app.db.models import User
+from app.teleop.scene_view import SceneView
+from app.teleop.session import TeleopSession, View
+from vbt_core.protocols import PROTOCOLS
+from vbt_core.sim import SimConfig
+
+ROLES_ALLOWED = ("operator", "admin")
+MOVES = {  # hotkey: (label, unit direction)
+    "W": ("+x (away)", (1, 0, 0)), "S": ("-x (toward base)", (-1, 0, 0)),
+    "A": ("+y (left)", (0, 1, 0)), "D": ("-y (right)", (0, -1, 0)),
+    "R": ("up", (0, 0, 1)), "F": ("down", (0, 0, -1)),
+}
+PROTOCOL_LABELS = {"vbt": "VBT", "success": "Success", "coverage": "Coverage", "play": "Play"}
+
+
+class Cockpit:
+    """One browser tab: a login form, then its own simulator, guide and controls."""
+
+    def __init__(self, client: viser.ClientHandle, make_session: Callable[[User], TeleopSession],
+                 authenticate: Callable[[str], User | None], list_resumable: Callable[[User], list[int]]):
+        self.client = client
+        self._make_session = make_session
+        self._authenticate = authenticate
+        self._list_resumable = list_resumable
+        self.session: TeleopSession | None = None
+        self.user: User | None = None
+        self._lock = threading.Lock()
+        self._show_login()
+
+    # -- login ---------------------------------------------------------------------------
+    def _show_login(self) -> None:
+        gui = self.client.gui
+        self._login_md = gui.add_markdown("## VBT cockpit\nPaste your operator token to log in.")
+        self._token = gui.add_text("Token", initial_value="")
+        self._login = gui.add_button("Log in")
+        self._login.on_click(lambda _: self._try_login())
+
+    def _try_login(self) -> None:
+        user = self._authenticate(self._token.value.strip())
+        if user is None or user.role not in ROLES_ALLOWED:
+            why = "Unknown token." if user is None else f"Role {user.role!r} cannot operate the robot."
+            self._login_md.content = f"## VBT cockpit\n**{why}** Paste an operator token."
+            return
+        self.user = user
+        for handle in (self._login_md, self._token, self._login):
+            handle.remove()
+        self.session = self._make_session(user)
+        self.scene = SceneView(self.client, on_goal=self._goto)
+        self._build_gui()
+        self._run(lambda s: s.new_scene())
+
+    # -- the cockpit ---------------------------------------------------------------------
+    def _build_gui(self) -> None:
+        gui = self.client.gui
+        self.status_md = gui.add_markdown(f"Logged in as **{self.user.name}**.")
+        self.guide_md = gui.add_markdown("")
+        self.lift = gui.add_progress_bar(0.0, animated=False)
+        self.step_md = gui.add_markdown("")
+        self.wrist = gui.add_image(np.zeros((96, 96, 3), np.uint8), label="wrist camera")
+        self.overhead = gui.add_image(np.zeros((96, 96, 3), np.uint8), label="overhead camera")
+        with gui.add_folder("Episode"):
+            self.protocol = gui.add_dropdown("Protocol", options=[PROTOCOL_LABELS[p] for p in PROTOCOLS],
+                                             initial_value="VBT")
+            self.seed = gui.add_number("Seed", initial_value=0, min=0, step=1)
+            gui.add_button("New scene").on_click(lambda _: self._run(lambda s: s.new_scene(int(self.seed.value))))
+            gui.add_button("Random scene").on_click(lambda _: self._run(lambda s: s.new_scene()))
+            gui.add_button("Start").on_click(lambda _: self._run(lambda s: s.start(self._protocol_name())))
+            gui.add_button("Discard").on_click(lambda _: self._run(lambda s: s.discard()))
+            gui.add_button("Finish (Enter)").on_click(lambda _: self._run(lambda s: s.terminate()))
+        with gui.add_folder("Resume"):
+            self.resume_md = gui.add_markdown("")
+            self.resume_pick = gui.add_dropdown("Incomplete episode", options=["-"], initial_value="-")
+            gui.add_button("Resume").on_click(lambda _: self._resume())
+        with gui.add_folder("Move"):
+            self.step_size = gui.add_slider("Step size (m)", min=0.005, max=0.05, step=0.005, initial_value=0.03)
+            for key, (label, direction) in MOVES.items():
+                gui.add_button(f"{label} [{key}]").on_click(lambda _, d=direction: self._move(d))
+            gui.add_button("Toggle gripper [Space]").on_click(lambda _: self._run(lambda s: s.toggle_gripper()))
+        for key, (label, direction) in MOVES.items():
+            gui.add_command(f"Move {label}", hotkey=key).on_trigger(lambda _, d=direction: self._move(d))
+        gui.add_command("Toggle gripper", hotkey="space").on_trigger(lambda _: self._run(lambda s: s.toggle_gripper()))
+        gui.add_command("Terminate", hotkey="enter").on_trigger(lambda _: self._run(lambda s: s.terminate()))
+        self._refresh_resumable()
+
+    def _protocol_name(self) -> str:
+        return {v: k for k, v in PROTOCOL_LABELS.items()}[self.protocol.value]
+
+    def _move(self, direction) -> None:
+        delta = np.asarray(direction, dtype=float) * float(self.step_size.value)
+        self._run(lambda s: s.act(*delta))
+
+    def _goto(self, goal: np.ndarray) -> None:
+        """Step toward the gizmo in clipped steps until there (or the episode ends)."""
+        def walk(session: TeleopSession) -> View:
+            view = session.view()
+            for _ in range(session.env.config.max_steps):
+                offset = goal - session.env.privileged()["target"]
+                if np.abs(offset).max() < 0.003 or session.env.done:
+                    break
+                step = float(self.step_size.value)
+                view = session.act(*np.clip(offset, -step, step))
+                self._show(view)
+            return view
+        self._run(walk)
+
+    def _resume(self) -> None:
+        if self.resume_pick.value != "-":
+            self._run(lambda s: s.resume(int(self.resume_pick.value)))
+
+    def _refresh_resumable(self) -> None:
+        ids = self._list_resumable(self.user)
+        self.resume_pick.options = ["-", *map(str, ids)]
+        self.resume_md.content = (f"{len(ids)} incomplete episode(s) of yours can be resumed; "
+                                  "discard one by resuming it and pressing Discard." if ids else
+                                  "No incomplete episodes.")
+
+    def _run(self, action: Callable[[TeleopSession], View]) -> None:
+        """Apply one operator action, one at a time, and redraw."""
+        with self._lock:
+            try:
+                view = action(self.session)
+            except (RuntimeError, ValueError) as error:
+                view = self.session.view()
+                view.message = f"**{error}**"
+            self._show(view)
+            if view.ended or view.message.startswith("Resumed"):
+                self._refresh_resumable()
+
+    def _show(self, view: View) -> None:
+        self.wrist.image = enlarge(view.images["wrist"])
+        self.overhead.image = enlarge(view.images["overhead"])
+        self.lift.value = round(100 * view.lift_fraction, 1)
+        self.lift.color = "green" if view.lift_fraction > 0.8 else "blue"
+        gripper = "closed" if view.gripper_closed else "open"
+        recording = f"recording episode {view.episode_id}" if view.recording else "not recording"
+        self.step_md.content = (f"Step **{view.step} / {view.max_steps}** · gripper {gripper} · "
+                                f"lift {100 * view.lift_fraction:.0f}% · {recording} · scene {view.seed}")
+        self.status_md.content = f"Logged in as **{self.user.name}**. {view.message}"
+        self.guide_md.content = guide_markdown(view)
+        self.scene.show(self.session.env)
+        self.scene.place_gizmo(view.ee_pos)
+
+    def close(self) -> None:
+        with self._lock:
+            if self.session is not None:
+                self.session.close()
+
+
+def enlarge(image: np.ndarray, min_size: int = 240) -> np.ndarray:
+    """Nearest-neighbour upscaling for display: the operator sees the learner's pixels, bigger."""
+    factor = max(1, min_size // image.shape[0])
+    return image.repeat(factor, axis=0).repeat(factor, axis=1)
+
+
+def guide_markdown(view: View) -> str:
+    if view.guide is None:
+        return "Pick a protocol and press **Start** to record an episode in this scene."
+    lines = [f"### {view.guide.prompt}"]
+    lines += [f"- [{'x' if done else ' '}] {label}" for label, done in view.guide.checklist]
+    lines += [f"\n**Warning: {warning}**" for warning in view.guide.warnings]
+    if view.ended and view.conforms is not None:
+        lines.append("\n**The episode conforms.**" if view.conforms else "\n**Warning: the episode does not conform.**")
+    return "\n".join(lines)
+
+
+class CockpitServer:
+    """The viser server; a Cockpit per connected tab, closed (episode kept) on disconnect."""
+
+    def __init__(self, host: str, port: int, make_session: Callable[[User], TeleopSession],
+                 authenticate: Callable[[str], User | None], list_resumable: Callable[[User], list[int]]):
+        self.server = viser.ViserServer(host=host, port=port, label="VBT cockpit", verbose=False)
+        self._cockpits: dict[int, Cockpit] = {}
+
+        @self.server.on_client_connect
+        def _(client: viser.ClientHandle) -> None:
+            self._cockpits[client.client_id] = Cockpit(client, make_session, authenticate, list_resumable)
+
+        @self.server.on_client_disconnect
+        def _(client: viser.ClientHandle) -> None:
+            cockpit = self._cockpits.pop(client.client_id, None)
+            if cockpit is not None:
+                cockpit.close()
+
+    def stop(self) -> None:
+        for cockpit in list(self._cockpits.values()):
+            cockpit.close()
+        self.server.stop()
+
+
+def session_factory_for(sessions, config: SimConfig) -> Callable[[User], TeleopSession]:
+    return lambda user: TeleopSession(sessions, user.name, config)

@@ -1,0 +1,17 @@
+"""CLI tests run `vbt` in-process against a real SQLite file named by VBT_DATABASE_URL."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "db"))  # store_helpers
+
+
+@pytest.fixture
+def db_url(tmp_path, monkeypatch) -> str:
+    url = f"sqlite:///{tmp_path / 'vbt.db'}"
+    monkeypatch.setenv("VBT_DATABASE_URL", url)
+    return url

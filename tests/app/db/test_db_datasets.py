@@ -1,0 +1,96 @@
+"""Datasets drawn from the store: equal-size mixtures, versions, label sources, loading."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from sqlalchemy import delete, func, select
+from sqlalchemy.exc import IntegrityError
+from store_helpers import record_synthetic
+
+from app.db.datasets import create_dataset, episode_labels
+from app.db.loading import load_dataset, load_episodes
+from app.db.models import Dataset, DatasetEpisode, Episode, Frame, Step
+
+
+@pytest.fixture
+def stocked(sessions):
+    """10 coverage and 10 success episodes of 10 steps; coverage fails, success succeeds;
+    the operator claims success on every other coverage episode."""
+    for seed in range(10):
+        record_synthetic(sessions, "coverage", 10, seed, success=False,
+                         operator_success=seed % 2 == 0, terminate=False)
+        record_synthetic(sessions, "success", 10, 100 + seed, success=True)
+    return sessions
+
+
+def test_mixture_is_equal_size_by_share_with_stratified_holdout(stocked):
+    with stocked.begin() as session:
+        dataset = create_dataset(session, "mix", {"coverage": 0.5, "success": 0.5}, 100,
+                                 holdout=0.2, seed=1)
+        spec, dataset_id = dataset.spec, dataset.id
+        splits = dict(session.execute(select(DatasetEpisode.episode_id, DatasetEpisode.split)
+                                      .where(DatasetEpisode.dataset_id == dataset_id)).all())
+        protocols = dict(session.execute(select(Episode.id, Episode.protocol)).all())
+    assert spec["steps_by_protocol"] == {"coverage": 50, "success": 50}
+    assert (spec["train_steps"], spec["heldout_steps"]) == (80, 20)
+    heldout = [protocols[i] for i, split in splits.items() if split == "heldout"]
+    assert sorted(heldout) == ["coverage", "success"]
+
+
+def test_versions_increase_and_bad_requests_store_nothing(stocked):
+    with stocked.begin() as session:
+        first = create_dataset(session, "d", {"success": 1.0}, 50).version
+        second = create_dataset(session, "d", {"success": 1.0}, 50, seed=2).version
+    assert (first, second) == (1, 2)
+    for kwargs, field in [({"steps": 500}, "mix"), ({"holdout": 1.5}, "holdout"),
+                          ({"name": "bad name"}, "name"), ({"label_source": "votes"}, "label_source")]:
+        args = {"name": "d", "mix": {"success": 1.0}, "steps": 50, **kwargs}
+        with pytest.raises(ValueError, match=field), stocked.begin() as session:
+            create_dataset(session, **args)
+    with stocked() as session:
+        assert session.scalar(select(func.count()).select_from(Dataset)) == 2
+
+
+def test_rewards_follow_the_datasets_label_source(stocked):
+    with stocked.begin() as session:
+        create_dataset(session, "sim", {"coverage": 1.0}, 50, seed=0)
+        create_dataset(session, "claims", {"coverage": 1.0}, 50, seed=0, label_source="operator")
+    with stocked() as session:
+        simulator = load_dataset(session, "sim")
+        operator = load_dataset(session, "claims")
+        claims = episode_labels(session, operator.episode_ids, "operator")
+    assert np.all(simulator.rewards == np.float32(-0.01))  # coverage never succeeds in the sim
+    for episode_id in operator.episode_ids:
+        final = operator.episode(episode_id)["rewards"][-1]
+        assert final == pytest.approx(0.99 if claims[episode_id] else -0.01)
+        assert operator.episode(episode_id)["masks"][-1] == 1.0  # truncated, not terminated
+    assert any(claims.values())
+
+
+def test_loaded_arrays_match_what_was_recorded(stocked):
+    with stocked() as session:
+        episode_id = session.scalar(select(Episode.id).where(Episode.seed == 103))
+        [episode] = load_episodes(session, [episode_id])
+    assert episode.wrist.shape == (11, 16, 16, 3) and episode.wrist.dtype == np.uint8
+    assert [int(v) for v in episode.wrist[:, 0, 0, 0]] == [103 * 7 % 256 + i for i in range(11)]
+    np.testing.assert_allclose(episode.ee_pos[:, 2], 0.01 * np.arange(11), atol=1e-6)
+    assert episode.gripper_closed.tolist() == [i % 2 for i in range(11)]
+    assert episode.terminated.tolist() == [False] * 9 + [True]
+    np.testing.assert_allclose(episode.actions[0], [0.01, -0.01, 0.0, 0.0, 0.0])
+
+
+def test_deleting_is_explicit_and_never_changes_a_dataset(stocked):
+    with stocked.begin() as session:
+        dataset = create_dataset(session, "keep", {"success": 1.0}, 10)
+        member = dataset.members[0].episode_id
+        outsider = session.scalar(select(Episode.id).where(Episode.protocol == "coverage"))
+    with pytest.raises(IntegrityError), stocked.begin() as session:
+        session.execute(delete(Episode).where(Episode.id == member))
+    with stocked.begin() as session:
+        session.execute(delete(Episode).where(Episode.id == outsider))
+    with stocked() as session:
+        assert session.get(Episode, member) is not None
+        for model in (Step, Frame):
+            assert session.scalar(select(func.count()).select_from(model)
+                                  .where(model.episode_id == outsider)) == 0

@@ -1,0 +1,54 @@
+"""Migrations upgrade an empty database, downgrade one step and upgrade again; the models
+and the migrations describe the same schema."""
+
+from __future__ import annotations
+
+from alembic.autogenerate import compare_metadata
+from alembic.runtime.migration import MigrationContext
+from sqlalchemy import inspect
+
+from app.db.engine import make_engine
+from app.db.migrate import current_revision, downgrade_database, head_revision, upgrade_database
+from app.db.models import Base
+
+TABLES = {"users", "episodes", "steps", "frames", "key_events", "datasets", "dataset_episodes"}
+
+
+def table_names(url: str) -> set[str]:
+    engine = make_engine(url)
+    try:
+        return set(inspect(engine).get_table_names()) - {"alembic_version"}
+    finally:
+        engine.dispose()
+
+
+def test_upgrade_empty_downgrade_one_step_upgrade_again(db_url):
+    assert current_revision(db_url) is None
+    upgrade_database(db_url)
+    assert current_revision(db_url) == head_revision()
+    assert table_names(db_url) == TABLES
+    downgrade_database(db_url, "-1")
+    assert current_revision(db_url) is None
+    assert table_names(db_url) == set()
+    upgrade_database(db_url)
+    assert table_names(db_url) == TABLES
+    upgrade_database(db_url)  # at head already: a no-op
+
+
+def test_models_match_migrations(db_url):
+    upgrade_database(db_url)
+    engine = make_engine(db_url)
+    with engine.connect() as connection:
+        diff = compare_metadata(MigrationContext.configure(connection), Base.metadata)
+    engine.dispose()
+    assert diff == []
+
+
+def test_sqlite_connections_get_wal_foreign_keys_and_busy_timeout(db_url):
+    engine = make_engine(db_url)
+    with engine.connect() as connection:
+        pragma = lambda name: connection.exec_driver_sql(f"PRAGMA {name}").scalar()  # noqa: E731
+        assert pragma("journal_mode") == "wal"
+        assert pragma("foreign_keys") == 1
+        assert pragma("busy_timeout") > 0
+    engine.dispose()
