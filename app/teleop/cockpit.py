@@ -6,7 +6,7 @@ R/F up/down, Space toggles the gripper, Enter terminates. Every key has a button
 
 from __future__ import annotations
 
-import threading
+from concurrent.futures import ThreadPoolExecutor
 from typing import Callable
 
 import numpy as np
@@ -38,7 +38,9 @@ class Cockpit:
         self._list_resumable = list_resumable
         self.session: TeleopSession | None = None
         self.user: User | None = None
-        self._lock = threading.Lock()
+        # One thread owns this tab's simulator: its GL context can be current on one thread only,
+        # and operator actions apply one at a time, in order.
+        self._thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix=f"cockpit-{client.client_id}")
         self._show_login()
 
     # -- login ---------------------------------------------------------------------------
@@ -58,7 +60,7 @@ class Cockpit:
         self.user = user
         for handle in (self._login_md, self._token, self._login):
             handle.remove()
-        self.session = self._make_session(user)
+        self.session = self._thread.submit(self._make_session, user).result()
         self.scene = SceneView(self.client, on_goal=self._goto)
         self._build_gui()
         self._run(lambda s: s.new_scene())
@@ -129,16 +131,18 @@ class Cockpit:
                                   "No incomplete episodes.")
 
     def _run(self, action: Callable[[TeleopSession], View]) -> None:
-        """Apply one operator action, one at a time, and redraw."""
-        with self._lock:
-            try:
-                view = action(self.session)
-            except (RuntimeError, ValueError) as error:
-                view = self.session.view()
-                view.message = f"**{error}**"
-            self._show(view)
-            if view.ended or view.message.startswith("Resumed"):
-                self._refresh_resumable()
+        """Apply one operator action on this tab's simulator thread, and redraw."""
+        self._thread.submit(self._apply, action).result()
+
+    def _apply(self, action: Callable[[TeleopSession], View]) -> None:
+        try:
+            view = action(self.session)
+        except (RuntimeError, ValueError) as error:
+            view = self.session.view()
+            view.message = f"**{error}**"
+        self._show(view)
+        if view.ended or view.message.startswith("Resumed"):
+            self._refresh_resumable()
 
     def _show(self, view: View) -> None:
         self.wrist.image = enlarge(view.images["wrist"])
@@ -155,9 +159,9 @@ class Cockpit:
         self.scene.place_gizmo(view.ee_pos)
 
     def close(self) -> None:
-        with self._lock:
-            if self.session is not None:
-                self.session.close()
+        if self.session is not None:
+            self._thread.submit(self.session.close).result()
+        self._thread.shutdown()
 
 
 def enlarge(image: np.ndarray, min_size: int = 240) -> np.ndarray:

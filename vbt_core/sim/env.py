@@ -98,6 +98,9 @@ class ShirtGraspEnv:
             physics.command_arm(q_start + (q_goal - q_start) * k / ramp)
             physics.step(1)
         physics.step(n - ramp)
+        # mj_step leaves positions from before its last integration; recompute them so the
+        # observation matches the state (and a restored state observes the same).
+        physics.forward()
         self._target = target
         self._gripper_closed = int(closed)
 

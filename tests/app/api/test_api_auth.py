@@ -1,0 +1,62 @@
+"""Tokens and roles against a real `vbt serve`: open health, 401 without a token, 403 for
+the wrong role, users created by the admin (API) and from the shell (CLI)."""
+
+import stat
+
+
+def test_health_is_open(live_server):
+    status, body = live_server.request("GET", "/api/health")
+    assert status == 200 and body == {"status": "ok", "database": "sqlite"}
+
+
+def test_first_start_wrote_the_admin_token_privately(live_server):
+    path = live_server.data_dir / "admin-token"
+    assert stat.S_IMODE(path.stat().st_mode) == 0o600
+    status, me = live_server.request("GET", "/api/users/me", live_server.admin_token)
+    assert status == 200 and me["name"] == "admin" and me["role"] == "admin"
+
+
+def test_requests_without_or_with_a_bad_token_are_refused(live_server):
+    for path in ("/api/users/me", "/api/users", "/api/episodes"):
+        assert live_server.request("GET", path)[0] == 401
+        assert live_server.request("GET", path, "not-a-token")[0] == 401
+
+
+def test_roles_see_only_what_they_need(live_server):
+    labeler = live_server.add_user("lab-a", "labeler")
+    operator = live_server.add_user("op-a", "operator")
+    researcher = live_server.add_user("res-a", "researcher")
+    assert live_server.request("GET", "/api/users", labeler)[0] == 403
+    assert live_server.request("POST", "/api/users", operator, {"name": "x", "role": "admin"})[0] == 403
+    assert live_server.request("GET", "/api/episodes", labeler)[0] == 403, "labelers are blinded"
+    assert live_server.request("GET", "/api/episodes", researcher)[0] == 200
+    assert live_server.request("GET", "/api/episodes", operator)[0] == 200
+
+
+def test_bad_user_bodies_name_the_field(live_server):
+    status, body = live_server.request("POST", "/api/users", live_server.admin_token, {"name": "z", "role": "boss"})
+    assert status == 422 and body["detail"][0]["loc"][-1] == "role"
+    status, _ = live_server.request("POST", "/api/users", live_server.admin_token, {"name": "dup", "role": "operator"})
+    assert status == 201
+    status, body = live_server.request("POST", "/api/users", live_server.admin_token, {"name": "dup", "role": "operator"})
+    assert status == 409 and "name" in body["detail"]
+
+
+def test_cli_adds_a_user_and_prints_the_token_last(live_server):
+    result = live_server.vbt("users", "add", "cli-op", "--role", "operator")
+    assert result.returncode == 0, result.stderr
+    token = result.stdout.strip().splitlines()[-1]
+    status, me = live_server.request("GET", "/api/users/me", token)
+    assert status == 200 and me["name"] == "cli-op" and me["role"] == "operator"
+    result = live_server.vbt("users", "add", "cli-op", "--role", "operator")
+    assert result.returncode != 0 and "already exists" in result.stderr
+
+
+def test_operators_see_their_own_episodes_only(live_server):
+    result = live_server.vbt("collect", "--protocol", "success", "--episodes", "1", "--image-size", "32")
+    assert result.returncode == 0, result.stderr
+    operator = live_server.add_user("op-b", "operator")
+    assert live_server.request("GET", "/api/episodes", operator)[1] == []
+    status, episodes = live_server.request("GET", "/api/episodes", live_server.admin_token)
+    assert status == 200 and len(episodes) == 1 and episodes[0]["operator"] == "scripted"
+    assert live_server.request("GET", f"/api/episodes/{episodes[0]['id']}", operator)[0] == 404

@@ -1,0 +1,82 @@
+"""The cockpit's logic on a real SQLite store: record, discard, interrupt, resume."""
+
+import numpy as np
+import pytest
+from sqlalchemy import select
+
+from app.db.migrate import open_store
+from app.db.models import Episode, KeyEvent, Step
+from app.teleop.session import TeleopSession
+from vbt_core.sim import SimConfig
+
+CONFIG = SimConfig(image_height=32, image_width=32)
+
+
+@pytest.fixture
+def sessions(tmp_path):
+    return open_store(f"sqlite:///{tmp_path / 'vbt.db'}")
+
+
+def stored(sessions, episode_id):
+    with sessions() as s:
+        episode = s.get(Episode, episode_id)
+        steps = s.scalars(select(Step).where(Step.episode_id == episode_id).order_by(Step.index)).all()
+        events = [(e.step, e.kind) for e in s.scalars(select(KeyEvent).where(KeyEvent.episode_id == episode_id))]
+        return episode, steps, sorted(events)
+
+
+def test_nothing_is_stored_before_start_and_discard_keeps_the_episode(sessions):
+    session = TeleopSession(sessions, "alice", CONFIG)
+    session.new_scene(3)
+    session.act(dz=-0.03)  # previewing: not recorded
+    view = session.start("vbt")
+    assert view.recording and view.step == 0, "start re-draws the scene the operator previewed"
+    session.act(dx=0.02)
+    episode_id = view.episode_id
+    session.discard()
+    episode, steps, _ = stored(sessions, episode_id)
+    assert episode.status == "discarded" and len(steps) == 1
+    with pytest.raises(RuntimeError):
+        session.discard()
+    session.close()
+
+
+def test_interrupted_episode_resumes_where_it_stopped(sessions):
+    session = TeleopSession(sessions, "bob", CONFIG)
+    session.new_scene(5)
+    episode_id = session.start("vbt").episode_id
+    for _ in range(8):
+        session.act(dz=-0.04)
+    session.act(gripper=1)  # close on whatever is below
+    before = session.view()
+    session.close()  # the tab went away
+    episode, steps, _ = stored(sessions, episode_id)
+    assert episode.status == "incomplete" and len(steps) == 9
+
+    again = TeleopSession(sessions, "bob", CONFIG)
+    with pytest.raises(ValueError, match="no such episode"):
+        TeleopSession(sessions, "mallory", CONFIG).resume(episode_id)
+    view = again.resume(episode_id)
+    assert view.recording and view.step == 9 and view.gripper_closed == 1
+    np.testing.assert_allclose(view.ee_pos, before.ee_pos, atol=1e-6)
+    for _ in range(3):
+        again.act(dz=0.05)
+    view = again.terminate()
+    assert view.ended and not view.recording
+    episode, steps, _ = stored(sessions, episode_id)
+    assert episode.status == "complete" and [s.index for s in steps] == list(range(13))
+    again.close()
+
+
+def test_two_sessions_have_separate_simulators(sessions):
+    a, b = TeleopSession(sessions, "ann", CONFIG), TeleopSession(sessions, "ben", CONFIG)
+    a.new_scene(1)
+    b.new_scene(1)
+    a.start("vbt")
+    b.start("success")
+    for _ in range(3):
+        a.act(dx=0.05)
+    assert a.view().step == 3 and b.view().step == 0
+    assert not np.allclose(a.view().ee_pos, b.view().ee_pos)
+    a.close()
+    b.close()

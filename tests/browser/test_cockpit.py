@@ -1,0 +1,102 @@
+"""An operator's VBT episode in the real cockpit: headless Chromium against `vbt serve`."""
+
+import sqlite3
+import time
+
+import pytest
+
+
+def open_cockpit(browser, live_server, token):
+    page = browser.new_page(viewport={"width": 1400, "height": 900})
+    page.goto(live_server.cockpit)
+    token_box = page.locator("xpath=//*[normalize-space(text())='Token']/following::input[1]")
+    token_box.wait_for(timeout=60_000)
+    token_box.fill(token)
+    page.wait_for_timeout(300)
+    page.get_by_role("button", name="Log in").click()
+    return page
+
+
+def rows(live_server, sql, *args):
+    path = live_server.database_url.removeprefix("sqlite:///")
+    with sqlite3.connect(path) as db:
+        return db.execute(sql, args).fetchall()
+
+
+def wait_for(predicate, timeout=30.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        result = predicate()
+        if result:
+            return result
+        time.sleep(0.2)
+    raise AssertionError("timed out")
+
+
+def press(page, live_server, episode_id, key, times=1):
+    """Press a hotkey and wait until its step is stored (one step per press)."""
+    for _ in range(times):
+        before = rows(live_server, "SELECT num_steps FROM episodes WHERE id = ?", episode_id)[0][0]
+        page.keyboard.press(key)
+        wait_for(lambda: rows(live_server, "SELECT num_steps FROM episodes WHERE id = ?", episode_id)[0][0] > before)
+
+
+def test_vbt_episode_by_keyboard_lands_in_the_store(browser, live_server):
+    token = live_server.add_user("op-browser", "operator")
+    page = open_cockpit(browser, live_server, token)
+    page.get_by_text("Logged in as").wait_for(timeout=60_000)
+    page.get_by_role("button", name="Start").click()
+    episode_id = wait_for(lambda: rows(live_server, "SELECT e.id FROM episodes e JOIN users u ON u.id = e.operator_id "
+                                                    "WHERE u.name = 'op-browser' AND e.status = 'recording'"))[0][0]
+    page.get_by_text("Phase 1 of 3").wait_for()
+    page.mouse.click(300, 450)  # focus the 3D view, not a button: Space and Enter would click it
+    press(page, live_server, episode_id, "s", 5)  # toward the robot base, clear of the shirt
+    press(page, live_server, episode_id, "f", 10)  # down to the table
+    press(page, live_server, episode_id, "Space")  # close beside the shirt
+    press(page, live_server, episode_id, "r", 3)  # start to lift: a missed grasp
+    page.get_by_text("Phase 2 of 3").wait_for()
+    press(page, live_server, episode_id, "Space")  # open: the recovery
+    page.get_by_text("Phase 3 of 3").wait_for()
+    press(page, live_server, episode_id, "Enter")  # terminate
+    page.get_by_text("does not conform").first.wait_for()
+
+    status, num_steps = rows(live_server, "SELECT status, num_steps FROM episodes WHERE id = ?", episode_id)[0]
+    assert status == "complete" and num_steps == 21
+    steps = rows(live_server, 'SELECT "index", gripper, terminate, phase FROM steps WHERE episode_id = ? '
+                              'ORDER BY "index"', episode_id)
+    assert [s[0] for s in steps] == list(range(21))
+    assert steps[15][1] == 1 and steps[19][1] == 0 and steps[20][2] == 1
+    assert steps[15][3] == "failure" and steps[19][3] == "recovery" and steps[20][3] == "success"
+    events = rows(live_server, "SELECT step, kind FROM key_events WHERE episode_id = ? ORDER BY step", episode_id)
+    assert events == [(15, "missed_grasp"), (19, "recovery_open")]
+    page.close()
+
+
+def test_two_browsers_get_separate_simulators_and_a_closed_tab_leaves_it_incomplete(browser, live_server):
+    token_a = live_server.add_user("op-a2", "operator")
+    token_b = live_server.add_user("op-b2", "operator")
+    page_a = open_cockpit(browser, live_server, token_a)
+    page_b = open_cockpit(browser, live_server, token_b)
+    for page in (page_a, page_b):
+        page.get_by_text("Logged in as").wait_for(timeout=60_000)
+        page.get_by_role("button", name="Start").click()
+    ids = wait_for(lambda: [r[0] for r in rows(live_server, "SELECT id FROM episodes WHERE status = 'recording'")]
+                   if len(rows(live_server, "SELECT id FROM episodes WHERE status = 'recording'")) == 2 else None)
+    episode_a = rows(live_server, "SELECT e.id FROM episodes e JOIN users u ON u.id = e.operator_id "
+                                  "WHERE u.name = 'op-a2'")[0][0]
+    assert episode_a in ids
+    page_a.mouse.click(300, 450)
+    press(page_a, live_server, episode_a, "w", 3)
+    counts = dict(rows(live_server, "SELECT id, num_steps FROM episodes WHERE id IN (?, ?)", *ids))
+    assert counts[episode_a] == 3 and sum(counts.values()) == 3, "b's simulator did not move"
+    page_a.close()
+    assert wait_for(lambda: rows(live_server, "SELECT status FROM episodes WHERE id = ?", episode_a)[0][0]
+                    == "incomplete")
+    page_b.close()
+
+
+@pytest.mark.parametrize("role", ["labeler", "researcher"])
+def test_other_roles_cannot_operate(browser, live_server, role):
+    page = open_cockpit(browser, live_server, live_server.add_user(f"not-op-{role}", role))
+    page.get_by_text("cannot operate the robot").wait_for(timeout=60_000)
+    page.close()

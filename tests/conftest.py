@@ -1,0 +1,113 @@
+"""Shared fixtures: a real `vbt serve` on free loopback ports, and headless Chromium."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-quic",
+                 "--no-first-run", "--disable-component-update", "--disable-sync"]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@dataclass
+class LiveServer:
+    api: str
+    cockpit: str
+    admin_token: str
+    data_dir: Path
+    database_url: str
+    process: subprocess.Popen
+
+    def request(self, method: str, path: str, token: str | None = None, body: dict | None = None):
+        """(status, parsed JSON) of one API call."""
+        data = None if body is None else json.dumps(body).encode()
+        request = urllib.request.Request(self.api + path, data=data, method=method)
+        request.add_header("Content-Type", "application/json")
+        if token:
+            request.add_header("Authorization", f"Bearer {token}")
+        try:
+            with urllib.request.urlopen(request, timeout=30) as response:
+                return response.status, json.loads(response.read() or b"null")
+        except urllib.error.HTTPError as error:
+            return error.code, json.loads(error.read() or b"null")
+
+    def add_user(self, name: str, role: str) -> str:
+        status, body = self.request("POST", "/api/users", self.admin_token, {"name": name, "role": role})
+        assert status == 201, body
+        return body["token"]
+
+    def vbt(self, *args: str) -> subprocess.CompletedProcess:
+        """Run the `vbt` command line against this server's database."""
+        return subprocess.run([sys.executable, "-m", "app.cli", *args], cwd=self.data_dir.parent, env=server_env(self),
+                              capture_output=True, text=True, timeout=600)
+
+
+def server_env(server_or_dir) -> dict:
+    data_dir = server_or_dir.data_dir if isinstance(server_or_dir, LiveServer) else server_or_dir
+    env = dict(os.environ)
+    env["VBT_DATA_DIR"] = str(data_dir)
+    env["VBT_DATABASE_URL"] = f"sqlite:///{data_dir / 'vbt.db'}"
+    return env
+
+
+def start_server(root: Path, *extra: str) -> LiveServer:
+    data_dir = root / "vbt-data"
+    api_port, cockpit_port = free_port(), free_port()
+    log = open(root / "serve.log", "w")
+    process = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "serve", "--api-port", str(api_port), "--cockpit-port", str(cockpit_port),
+         *extra], cwd=root, env=server_env(data_dir), stdout=log, stderr=subprocess.STDOUT)
+    api = f"http://127.0.0.1:{api_port}"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if process.poll() is not None:
+            raise RuntimeError(f"vbt serve exited:\n{(root / 'serve.log').read_text()}")
+        try:
+            urllib.request.urlopen(api + "/api/health", timeout=2)
+            break
+        except OSError:
+            time.sleep(0.3)
+    else:
+        process.kill()
+        raise RuntimeError(f"vbt serve did not come up:\n{(root / 'serve.log').read_text()}")
+    token = (data_dir / "admin-token").read_text().strip()
+    return LiveServer(api, f"http://127.0.0.1:{cockpit_port}", token, data_dir, server_env(data_dir)["VBT_DATABASE_URL"],
+                      process)
+
+
+@pytest.fixture(scope="module")
+def live_server(tmp_path_factory):
+    server = start_server(tmp_path_factory.mktemp("serve"))
+    yield server
+    server.process.terminate()
+    try:
+        server.process.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        server.process.kill()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        chromium = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        yield chromium
+        chromium.close()
