@@ -11,11 +11,9 @@ import json
 import os
 import time
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from vbt_core.sim import ShirtGraspEnv, SimConfig  # noqa: E402
+from vbt_core.sim import ShirtGraspEnv, SimConfig
 
 
 def grasp_actions(env: ShirtGraspEnv) -> list[dict]:

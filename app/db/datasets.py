@@ -13,6 +13,7 @@ from collections.abc import Callable, Mapping, Sequence
 from sqlalchemy import select
 from sqlalchemy.orm import InstrumentedAttribute, Session
 
+from app.db.labels import majority_labels
 from app.db.models import Dataset, DatasetEpisode, Episode
 from app.db.queries import isoformat, next_dataset_version
 from vbt_core.data.mixing import EpisodeSummary, plan_dataset
@@ -29,10 +30,11 @@ def _column_labels(column: InstrumentedAttribute) -> Callable[[Session, Sequence
     return labels
 
 
-# "majority" (labeler votes) joins when the labeling issue adds its votes table.
+# "majority": the labelers' three votes; undecided episodes have no label, so are not usable.
 LABELERS: dict[str, Callable[[Session, Sequence[int]], dict[int, bool]]] = {
     "simulator": _column_labels(Episode.success),
     "operator": _column_labels(Episode.operator_success),
+    "majority": majority_labels,
 }
 
 

@@ -176,3 +176,68 @@ class DatasetEpisode(Base):
     episode_id: Mapped[int] = mapped_column(ForeignKey("episodes.id", ondelete="RESTRICT"),
                                             primary_key=True, index=True)
     split: Mapped[str] = mapped_column(String(8))
+
+
+# Labeling (migration 0002). Each queued episode has one label_requests row; a vote bumps its
+# num_votes with an UPDATE guarded by `num_votes < 3` in the vote's own transaction, so that row
+# is the lock that serialises voters on one episode (a row lock on PostgreSQL, the write lock on
+# SQLite) and its new value is the vote's slot. UNIQUE (episode_id, slot) with slot in 1..3 is
+# the backstop: no code path can store a fourth vote.
+VOTES_PER_EPISODE = 3
+# Why an episode is in the queue: recorded data, or (later) a policy's evaluation rollout.
+LABEL_KINDS = ("collection", "evaluation")
+VOTE_ACTIONS = ("cast", "changed", "withdrawn")
+
+
+class LabelRequest(Base):
+    """An episode waiting for (or holding) its three votes. `key` names its frames in URLs
+    shown to labelers, so those say nothing about the episode (not even its length);
+    `round` counts admin reopens."""
+
+    __tablename__ = "label_requests"
+    __table_args__ = (CheckConstraint(one_of("kind", LABEL_KINDS), name="kind"),
+                      CheckConstraint(f"num_votes BETWEEN 0 AND {VOTES_PER_EPISODE}", name="num_votes"))
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    episode_id: Mapped[int] = mapped_column(ForeignKey("episodes.id", ondelete="CASCADE"), unique=True)
+    key: Mapped[str] = mapped_column(String(32), unique=True)
+    kind: Mapped[str] = mapped_column(String(16), default="collection")
+    num_votes: Mapped[int] = mapped_column(Integer, default=0)
+    round: Mapped[int] = mapped_column(Integer, default=1)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    updated_at: Mapped[datetime] = mapped_column(default=utcnow)
+    decided_at: Mapped[datetime | None]
+
+
+class Vote(Base):
+    """A labeler's current vote on an episode's final frames."""
+
+    __tablename__ = "votes"
+    __table_args__ = (UniqueConstraint("episode_id", "labeler_id"), UniqueConstraint("episode_id", "slot"),
+                      CheckConstraint(f"slot BETWEEN 1 AND {VOTES_PER_EPISODE}", name="slot"))
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    episode_id: Mapped[int] = mapped_column(ForeignKey("episodes.id", ondelete="CASCADE"))
+    labeler_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="RESTRICT"), index=True)
+    slot: Mapped[int] = mapped_column(Integer)
+    success: Mapped[bool] = mapped_column(Boolean)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    updated_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class VoteEvent(Base):
+    """The audit trail, only ever appended to: each vote cast, changed, or withdrawn by an
+    admin's reopen (`actor_id` is who acted, `labeler_id` whose vote it is)."""
+
+    __tablename__ = "vote_events"
+    __table_args__ = (CheckConstraint(one_of("action", VOTE_ACTIONS), name="action"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    episode_id: Mapped[int] = mapped_column(ForeignKey("episodes.id", ondelete="CASCADE"), index=True)
+    labeler_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="RESTRICT"))
+    actor_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="RESTRICT"))
+    action: Mapped[str] = mapped_column(String(16))
+    success: Mapped[bool] = mapped_column(Boolean)
+    round: Mapped[int] = mapped_column(Integer)
+    reason: Mapped[str | None] = mapped_column(String(255))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)

@@ -11,7 +11,8 @@ from app.db.engine import make_engine
 from app.db.migrate import current_revision, downgrade_database, head_revision, upgrade_database
 from app.db.models import Base
 
-TABLES = {"users", "episodes", "steps", "frames", "key_events", "datasets", "dataset_episodes"}
+FIRST = {"users", "episodes", "steps", "frames", "key_events", "datasets", "dataset_episodes"}
+TABLES = FIRST | {"label_requests", "votes", "vote_events"}
 
 
 def table_names(url: str) -> set[str]:
@@ -28,7 +29,9 @@ def test_upgrade_empty_downgrade_one_step_upgrade_again(db_url):
     assert current_revision(db_url) == head_revision()
     assert table_names(db_url) == TABLES
     downgrade_database(db_url, "-1")
-    assert current_revision(db_url) is None
+    assert current_revision(db_url) == "0001"
+    assert table_names(db_url) == FIRST
+    downgrade_database(db_url, "base")
     assert table_names(db_url) == set()
     upgrade_database(db_url)
     assert table_names(db_url) == TABLES

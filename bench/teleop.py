@@ -1,0 +1,124 @@
+"""Cockpit latency: a websocket client on loopback drives the real viser cockpit.
+
+Prints one JSON object: `latency_ms_p50`, `latency_ms_p95` from a move command sent to both
+updated camera images received, and `steps_per_s` sustained over the run. The client speaks
+viser's own wire format (msgpack up, zstd-compressed msgpack windows down) like a browser.
+Usage: python bench/teleop.py [--steps N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import socket
+import tempfile
+import time
+from pathlib import Path
+
+import msgspec
+import numpy as np
+import viser
+import zstandard
+from websockets.sync.client import connect
+
+from app.auth import add_user
+from app.db.migrate import open_store
+from app.server import cockpit_callbacks
+from app.teleop.cockpit import CockpitServer
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class ViserClient:
+    """Just enough of the browser's side of viser: GUI elements by label, updates, commands."""
+
+    def __init__(self, port: int):
+        self.ws = connect(f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"],
+                          max_size=None, open_timeout=30)
+        self.by_label: dict[str, str] = {}
+        self._zstd = zstandard.ZstdDecompressor()
+        # viser counts a client as connected once it reports its camera, as a browser does.
+        self.send({"type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0), "position": (1.2, 0.0, 0.8),
+                   "fov": 1.0, "near": 0.01, "far": 100.0, "image_height": 900, "image_width": 1400,
+                   "look_at": (0.45, 0.0, 0.05), "up_direction": (0.0, 0.0, 1.0)})
+
+    def receive(self, timeout: float) -> list[dict]:
+        raw = self.ws.recv(timeout=timeout)
+        size = int.from_bytes(raw[:8], "little")
+        compressed = int.from_bytes(raw[8:16], "little")
+        window = msgspec.msgpack.decode(self._zstd.decompress(raw[16:16 + compressed], max_output_size=size))
+        for message in window["messages"]:
+            label = (message.get("props") or {}).get("label")
+            if label and "uuid" in message:
+                self.by_label[label] = message["uuid"]
+        return window["messages"]
+
+    def wait_for_label(self, label: str, timeout: float = 60.0) -> str:
+        deadline = time.monotonic() + timeout
+        while label not in self.by_label:
+            self.receive(max(0.01, deadline - time.monotonic()))
+        return self.by_label[label]
+
+    def send(self, message: dict) -> None:
+        self.ws.send(msgspec.msgpack.encode(message))
+
+    def set_value(self, label: str, value) -> None:
+        self.send({"type": "GuiUpdateMessage", "uuid": self.wait_for_label(label), "updates": {"value": value}})
+
+    def trigger(self, uuid: str) -> None:
+        self.send({"type": "CommandTriggerMessage", "uuid": uuid})
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--steps", type=int, default=60)
+    args = parser.parse_args()
+    root = Path(tempfile.mkdtemp(prefix="vbt-bench-teleop-"))
+    sessions = open_store(f"sqlite:///{root / 'vbt.db'}")
+    with sessions.begin() as session:
+        token = add_user(session, "bench-operator", "operator")
+    port = free_port()
+    cockpit = CockpitServer("127.0.0.1", port, *cockpit_callbacks(sessions))
+    client = ViserClient(port)
+    client.set_value("Token", token)
+    client.set_value("Log in", True)
+    images = {client.wait_for_label("wrist camera"), client.wait_for_label("overhead camera")}
+    up, down = client.wait_for_label("Move up"), client.wait_for_label("Move down")
+    client.set_value("Start", True)
+    time.sleep(2.0)
+    while True:  # drain what login and start sent
+        try:
+            client.receive(0.5)
+        except TimeoutError:
+            break
+    latencies = []
+    started = time.perf_counter()
+    for i in range(args.steps):
+        sent = time.perf_counter()
+        client.trigger(up if i % 2 == 0 else down)
+        pending = set(images)
+        while pending:
+            for message in client.receive(30.0):
+                if message.get("type") == "GuiUpdateMessage" and "_data" in message.get("updates", {}):
+                    pending.discard(message["uuid"])
+        latencies.append(time.perf_counter() - sent)
+    elapsed = time.perf_counter() - started
+    client.ws.close()
+    cockpit.stop()
+    ms = 1000 * np.asarray(latencies)
+    print(json.dumps({
+        "latency_ms_p50": round(float(np.percentile(ms, 50)), 1),
+        "latency_ms_p95": round(float(np.percentile(ms, 95)), 1),
+        "steps_per_s": round(args.steps / elapsed, 2),
+        "steps": args.steps,
+        "cameras": 2,
+        "image": [96, 96],
+    }))
+
+
+if __name__ == "__main__":
+    main()

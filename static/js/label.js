@@ -1,0 +1,104 @@
+// The labeler's queue: one episode's final frames at a time; Y / N vote, S skips, L shows the
+// last few frames, R brings skipped episodes back. Nothing here says how an episode was made
+// or what anyone else voted: the API does not send it.
+import { api } from "./api.js";
+import { $, image, login, setImage } from "./label-common.js";
+
+let current = null; // {episode_id, final, recent}
+let skipped = [];
+let busy = false;
+
+function showTally(tally, remaining) {
+  $("tally-votes").textContent = tally.votes;
+  $("tally-success").textContent = tally.success;
+  $("tally-failure").textContent = tally.failure;
+  $("remaining").textContent = remaining;
+}
+
+async function load() {
+  $("queue").dataset.ready = "false";
+  const query = skipped.map((id) => `skip=${id}`).join("&");
+  const next = await api(`/labels/next${query ? `?${query}` : ""}`);
+  showTally(next.tally, next.remaining);
+  current = next.item;
+  $("item").hidden = !current;
+  $("empty").hidden = Boolean(current);
+  $("skipped-note").hidden = skipped.length === 0;
+  $("skipped-count").textContent = skipped.length;
+  $("recent").hidden = true;
+  $("recent").replaceChildren();
+  if (current) {
+    const [wrist, overhead] = await Promise.all([image(current.final.wrist), image(current.final.overhead)]);
+    setImage($("final-wrist"), wrist);
+    setImage($("final-overhead"), overhead);
+  }
+  $("queue").dataset.ready = "true";
+}
+
+async function act(action) {
+  if (busy) return;
+  busy = true;
+  $("status").textContent = "";
+  try {
+    await action();
+    await load();
+  } catch (error) {
+    $("status").textContent = error.message;
+  } finally {
+    busy = false;
+  }
+}
+
+const vote = (success) => act(async () => {
+  if (!current) return;
+  try {
+    await api(`/episodes/${current.episode_id}/votes`, { method: "POST", body: JSON.stringify({ success }) });
+  } catch (error) {
+    if (error.status !== 409) throw error; // 409: decided by others meanwhile; just move on
+  }
+});
+
+const skip = () => act(async () => { if (current) skipped.push(current.episode_id); });
+const review = () => act(async () => { skipped = []; });
+
+async function showRecent() {
+  if (!current || !$("recent").hidden) return;
+  const item = current;
+  const figures = await Promise.all(item.recent.map(async (frames, i) => {
+    const figure = document.createElement("figure");
+    for (const camera of ["wrist", "overhead"]) {
+      const img = document.createElement("img");
+      img.alt = `${camera}, ${i + 1} before the final frame`;
+      img.src = await image(frames[camera]);
+      figure.append(img);
+    }
+    const caption = document.createElement("figcaption");
+    caption.textContent = `final − ${i + 1}`;
+    figure.append(caption);
+    return figure;
+  }));
+  if (item !== current) return;
+  $("recent").replaceChildren(...figures);
+  $("recent").hidden = false;
+}
+
+const KEYS = { y: () => vote(true), n: () => vote(false), s: skip, l: showRecent, r: () => skipped.length && review() };
+
+document.addEventListener("keydown", (event) => {
+  if ($("queue").hidden || event.target.tagName === "INPUT" || event.ctrlKey || event.metaKey || event.altKey) return;
+  const handler = KEYS[event.key.toLowerCase()];
+  if (handler) {
+    event.preventDefault();
+    handler();
+  }
+});
+$("vote-yes").addEventListener("click", () => vote(true));
+$("vote-no").addEventListener("click", () => vote(false));
+$("skip").addEventListener("click", skip);
+$("show-recent").addEventListener("click", showRecent);
+$("review").addEventListener("click", review);
+
+login(async () => {
+  $("queue").hidden = false;
+  await load();
+});

@@ -1,0 +1,70 @@
+"""Episodes for labeling tests, written straight into a store (much faster than `vbt collect`).
+
+Frame i of an episode with seed s is a flat image of value (7 s + i) % 256 (wrist) and its
+complement (overhead), so a test can tell which frame an image URL served."""
+
+from __future__ import annotations
+
+import io
+import itertools
+
+import numpy as np
+from PIL import Image
+from sqlalchemy import text
+
+from app.db.migrate import open_store
+from app.db.recorder import EpisodeRecorder
+
+SIZE = 8
+_seeds = itertools.count(1000)
+
+
+def frame_value(seed: int, index: int) -> int:
+    return (seed * 7 + index) % 256
+
+
+def obs(seed: int, index: int) -> dict:
+    value = frame_value(seed, index)
+    return {"wrist": np.full((SIZE, SIZE, 3), value, np.uint8),
+            "overhead": np.full((SIZE, SIZE, 3), 255 - value, np.uint8),
+            "ee_pos": np.zeros(3, np.float32), "gripper_closed": 0}
+
+
+def png_value(png: bytes) -> int:
+    return int(np.asarray(Image.open(io.BytesIO(png)))[0, 0, 0])
+
+
+def record(sessions, success: bool = True, protocol: str = "vbt", operator: str = "scripted",
+           num_steps: int = 6) -> tuple[int, int]:
+    """A complete episode; returns (episode id, seed)."""
+    seed = next(_seeds)
+    recorder = EpisodeRecorder(sessions)
+    episode_id = recorder.start(protocol, operator, seed, {"max_delta": 0.05}, obs(seed, 0))
+    for i in range(num_steps):
+        last = i == num_steps - 1
+        recorder.record_step({"dx": 0.0, "dy": 0.0, "dz": 0.01, "gripper": 1, "terminate": int(last)},
+                             -0.01 + (1.0 if last and success else 0.0), last, False, obs(seed, i + 1),
+                             {}, "succeed", np.zeros(4))
+    recorder.finish("complete", success=success, lift_fraction=0.9 if success else 0.1)
+    return episode_id, seed
+
+
+class Store:
+    """A live server's database, opened from the test process."""
+
+    def __init__(self, url: str):
+        self.sessions = open_store(url)
+
+    def record(self, **kwargs) -> int:
+        return record(self.sessions, **kwargs)[0]
+
+    def scalar(self, sql: str, **params):
+        with self.sessions() as session:
+            return session.execute(text(sql), params).scalar()
+
+    def rows(self, sql: str, **params) -> list:
+        with self.sessions() as session:
+            return session.execute(text(sql), params).all()
+
+    def close(self) -> None:
+        self.sessions.kw["bind"].dispose()

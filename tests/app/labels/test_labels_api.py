@@ -1,0 +1,193 @@
+"""The labeling rules through a real `vbt serve`: majority for every 3-vote pattern, 409 / 403 /
+422, changes only before the decision (each kept in the audit trail), reopen by an admin, and
+blinding: labeler endpoints never say how an episode was made or what its ground truth is."""
+
+import itertools
+import json
+import re
+import urllib.request
+
+import pytest
+from label_helpers import frame_value, png_value
+
+PATTERNS = list(itertools.product([True, False], repeat=3))
+
+
+@pytest.fixture(scope="module")
+def people(live_server):
+    names = {"l1": "labeler", "l2": "labeler", "l3": "labeler", "l4": "labeler", "res": "researcher",
+             "op-own": "operator"}
+    return {name: live_server.add_user(name, role) for name, role in names.items()}
+
+
+def vote(live_server, token, episode_id, success, method="POST"):
+    return live_server.request(method, f"/api/episodes/{episode_id}/votes", token, {"success": success})
+
+
+def label(live_server, people, episode_id):
+    status, body = live_server.request("GET", f"/api/episodes/{episode_id}/label", people["res"])
+    assert status == 200, body
+    return body
+
+
+def get_png(live_server, token, url):
+    request = urllib.request.Request(live_server.api + url, headers={"Authorization": f"Bearer {token}"})
+    with urllib.request.urlopen(request, timeout=30) as response:
+        assert response.headers["Content-Type"] == "image/png"
+        return response.read()
+
+
+def test_majority_for_every_three_vote_pattern(live_server, store, people):
+    episodes = [store.record() for _ in PATTERNS]
+    for episode_id, pattern in zip(episodes, PATTERNS):
+        for i, (labeler, success) in enumerate(zip(("l1", "l2", "l3"), pattern)):
+            assert vote(live_server, people[labeler], episode_id, success)[0] == 201
+            got = label(live_server, people, episode_id)
+            decided = i == 2
+            assert got["decided"] is decided and got["votes"] == i + 1
+            assert got["success"] is (sum(pattern) >= 2 if decided else None)
+        assert label(live_server, people, episode_id)["success_votes"] == sum(pattern)
+
+
+def test_second_vote_own_episode_and_bad_bodies(live_server, store, people):
+    episode_id = store.record()
+    own = store.record(operator="op-own")
+    assert vote(live_server, people["l1"], episode_id, True)[0] == 201
+    status, body = vote(live_server, people["l1"], episode_id, False)
+    assert status == 409 and "PUT" in body["detail"]
+    status, body = vote(live_server, people["op-own"], own, True)
+    assert status == 403 and "own" in body["detail"]
+    assert vote(live_server, people["op-own"], episode_id, True)[0] == 201, "operators vote on others' episodes"
+    assert vote(live_server, people["res"], episode_id, True)[0] == 403, "researchers are not blinded"
+    assert vote(live_server, people["l2"], 10**6, True)[0] == 404
+    for body, field in [({"success": "maybe"}, "success"), ({}, "success"), ({"success": 1}, "success"),
+                        ({"success": True, "extra": 1}, "extra")]:
+        status, answer = live_server.request("POST", f"/api/episodes/{episode_id}/votes", people["l2"], body)
+        assert status == 422 and answer["detail"][0]["loc"][-1] == field, answer
+    assert label(live_server, people, episode_id)["votes"] == 2, "bad requests change nothing"
+
+
+def test_change_only_before_decided_and_every_change_is_audited(live_server, store, people):
+    episode_id = store.record()
+    assert vote(live_server, people["l1"], episode_id, True, "PUT")[0] == 404, "nothing to change yet"
+    assert vote(live_server, people["l1"], episode_id, True)[0] == 201
+    status, body = vote(live_server, people["l1"], episode_id, False, "PUT")
+    assert status == 200 and body["success"] is False
+    assert vote(live_server, people["l2"], episode_id, False)[0] == 201
+    assert vote(live_server, people["l3"], episode_id, True)[0] == 201
+    assert label(live_server, people, episode_id)["success"] is False
+    status, body = vote(live_server, people["l1"], episode_id, True, "PUT")
+    assert status == 409 and "decided" in body["detail"]
+    status, body = vote(live_server, people["l4"], episode_id, True)
+    assert status == 409, "never a fourth vote"
+    trail = store.rows("SELECT u.name, e.action, e.success FROM vote_events e JOIN users u ON u.id = e.labeler_id "
+                       "WHERE e.episode_id = :e ORDER BY e.id", e=episode_id)
+    assert [tuple(r) for r in trail] == [("l1", "cast", True), ("l1", "changed", False), ("l2", "cast", False),
+                                         ("l3", "cast", True)]
+
+
+def test_admin_reopens_for_three_new_votes(live_server, store, people):
+    episode_id = store.record()
+    for labeler in ("l1", "l2", "l3"):
+        vote(live_server, people[labeler], episode_id, True)
+    path = f"/api/episodes/{episode_id}/label/reopen"
+    assert live_server.request("POST", path, people["res"], {"reason": "blurry"})[0] == 403
+    status, body = live_server.request("POST", path, live_server.admin_token, {"reason": ""})
+    assert status == 422 and body["detail"][0]["loc"][-1] == "reason"
+    status, body = live_server.request("POST", path, live_server.admin_token, {"reason": "blurry frames"})
+    assert status == 200 and body == {"episode_id": episode_id, "decided": False, "success": None, "votes": 0,
+                                      "success_votes": 0, "round": 2}
+    for labeler in ("l1", "l4", "l2"):
+        assert vote(live_server, people[labeler], episode_id, False)[0] == 201
+    assert label(live_server, people, episode_id)["success"] is False
+    assert vote(live_server, people["l3"], episode_id, False)[0] == 409
+    withdrawn = store.rows("SELECT success, round, reason FROM vote_events WHERE episode_id = :e "
+                           "AND action = 'withdrawn'", e=episode_id)
+    assert [tuple(r) for r in withdrawn] == [(True, 1, "blurry frames")] * 3
+
+
+# Exactly what a labeler may receive; anything else (protocol, operator, policy, seed, length,
+# ground truth, others' votes) would be a leak.
+NEXT_KEYS = {"item", "remaining", "tally"}
+ITEM_KEYS = {"episode_id", "final", "recent"}
+TALLY_KEYS = {"votes", "success", "failure"}
+VOTE_KEYS = {"episode_id", "success", "tally"}
+URL = re.compile(r"/api/labels/frames/[A-Za-z0-9_-]{24}/[0-4]/(wrist|overhead)")
+
+
+def test_labeler_endpoints_are_blinded(live_server, store, people):
+    blinder = live_server.add_user("blind", "labeler")
+    num_steps = 7
+    episode_id = store.record(protocol="coverage", operator="secret-operator", success=True, num_steps=num_steps)
+    seed = store.scalar("SELECT seed FROM episodes WHERE id = :e", e=episode_id)
+    seen = []
+    while True:
+        status, body = live_server.request("GET", "/api/labels/next", blinder)
+        assert status == 200 and set(body) == NEXT_KEYS and set(body["tally"]) == TALLY_KEYS
+        seen.append(body)
+        if body["item"] is None:
+            break
+        item = body["item"]
+        assert set(item) == ITEM_KEYS
+        urls = [item["final"]["wrist"], item["final"]["overhead"]] + [u for f in item["recent"] for u in f.values()]
+        assert all(URL.fullmatch(url) for url in urls), "a random key and 0..4 back from the end, nothing else"
+        if item["episode_id"] == episode_id:  # the final frame (and the one two before) of this episode
+            value = lambda url: png_value(get_png(live_server, blinder, url))  # noqa: E731
+            assert value(item["final"]["wrist"]) == frame_value(seed, num_steps)
+            assert 255 - value(item["final"]["overhead"]) == frame_value(seed, num_steps)
+            assert value(item["recent"][1]["wrist"]) == frame_value(seed, num_steps - 2)
+        status, answer = vote(live_server, blinder, item["episode_id"], False)
+        seen.append(answer)
+        assert status == 201 and set(answer) == VOTE_KEYS and set(answer["tally"]) == TALLY_KEYS
+    assert any(b.get("item") and b["item"]["episode_id"] == episode_id for b in seen)
+    status, answer = vote(live_server, blinder, episode_id, True, "PUT")
+    seen.append(answer)
+    text = json.dumps(seen)
+    for secret in ("coverage", "secret-operator", "protocol", "operator", "policy", "seed", "lift", "simulator"):
+        assert secret not in text
+    for path in (f"/api/episodes/{episode_id}", f"/api/episodes/{episode_id}/label", "/api/labels/stats",
+                 "/api/labels/disagreements", "/api/episodes"):
+        assert live_server.request("GET", path, blinder)[0] in (403, 404), path
+
+
+def test_operator_never_sees_own_frames_and_keys_are_needed(live_server, store, people):
+    own = store.record(operator="op-own")
+    while True:
+        status, body = live_server.request("GET", "/api/labels/next", people["op-own"])
+        if body["item"] is None:
+            break
+        assert body["item"]["episode_id"] != own
+        assert vote(live_server, people["op-own"], body["item"]["episode_id"], True)[0] == 201
+    assert live_server.request("GET", "/api/labels/frames/not-a-key/0/wrist", people["l1"])[0] == 404
+    assert live_server.request("GET", "/api/labels/frames/not-a-key/9/wrist", people["l1"])[0] == 422
+    key = store.scalar("SELECT key FROM label_requests WHERE episode_id = :e", e=own)
+    assert live_server.request("GET", f"/api/labels/frames/{key}/0/wrist", people["op-own"])[0] == 404
+    assert live_server.request("GET", f"/api/labels/frames/{key}/0/wrist")[0] == 401
+    assert png_value(get_png(live_server, people["res"], f"/api/labels/frames/{key}/0/wrist")) >= 0
+
+
+def test_tally_skip_and_stats(live_server, store, people):
+    fresh = live_server.add_user("fresh", "labeler")
+    split_id, unanimous_id = store.record(success=True), store.record(success=False)
+    status, first = live_server.request("GET", "/api/labels/next", fresh)
+    remaining = first["remaining"]
+    assert first["tally"] == {"votes": 0, "success": 0, "failure": 0} and remaining >= 2
+    skip = first["item"]["episode_id"]
+    status, second = live_server.request("GET", f"/api/labels/next?skip={skip}", fresh)
+    assert second["item"]["episode_id"] != skip and second["remaining"] == remaining
+    for episode_id, votes in ((split_id, (True, True, False)), (unanimous_id, (False, False, False))):
+        for token, success in zip((people["l1"], people["l2"], fresh), votes):
+            assert vote(live_server, token, episode_id, success)[0] == 201
+    status, third = live_server.request("GET", "/api/labels/next", fresh)
+    assert third["tally"] == {"votes": 2, "success": 0, "failure": 2} and third["remaining"] == remaining - 2
+    status, stats = live_server.request("GET", "/api/labels/stats", people["res"])
+    assert status == 200 and stats["decided"] >= 2 and stats["unanimous"] + stats["split"] == stats["decided"]
+    assert -1 <= stats["fleiss_kappa"] <= 1 and 0 <= stats["majority_vs_simulator"] <= 1
+    mine = next(row for row in stats["labelers"] if row["labeler"] == "fresh")
+    assert mine == {"labeler": "fresh", "votes": 2, "decided_votes": 2, "agreement_with_majority": 0.5,
+                    "agreement_with_simulator": 0.5}
+    status, split = live_server.request("GET", "/api/labels/disagreements", people["res"])
+    found = next(d for d in split if d["episode_id"] == split_id)
+    assert found["protocol"] == "vbt" and found["majority"] is True and found["simulator"] is True
+    assert [(v["labeler"], v["success"]) for v in found["votes"]] == [("l1", True), ("l2", True), ("fresh", False)]
+    assert unanimous_id not in {d["episode_id"] for d in split}
