@@ -16,7 +16,7 @@ from app.teleop.session import TeleopSession
 from vbt_core.sim import SimConfig
 
 
-def _cockpit_callbacks(sessions: sessionmaker[Session]):
+def cockpit_callbacks(sessions: sessionmaker[Session]):
     def login(token: str) -> User | None:
         with sessions() as session:
             return authenticate(session, token)
@@ -38,7 +38,7 @@ def serve(settings: Settings) -> None:
         admin_token = ensure_admin(session, settings.data_dir)
     api_url = f"http://{settings.host}:{settings.api_port}/"
     cockpit_url = f"http://{settings.host}:{settings.cockpit_port}/"
-    cockpit = CockpitServer(settings.host, settings.cockpit_port, *_cockpit_callbacks(sessions))
+    cockpit = CockpitServer(settings.host, settings.cockpit_port, *cockpit_callbacks(sessions))
     app = create_app(sessions, cockpit_url=cockpit_url)
     print("VBT Studio is up:")
     print(f"  pages and API  {api_url}   (OpenAPI: {api_url}docs)")
