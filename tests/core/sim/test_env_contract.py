@@ -19,10 +19,11 @@ def test_observation_shapes_and_dtypes(env):
     np.testing.assert_allclose(obs["ee_pos"], env.config.start_pos, atol=0.005)
 
 
-def test_resolution_is_configurable():
-    env = ShirtGraspEnv(SimConfig(image_height=64, image_width=80))
+@pytest.mark.parametrize("height, width", [(64, 80), (360, 640)])
+def test_resolution_is_configurable_up_to_the_papers(height, width):
+    env = ShirtGraspEnv(SimConfig(image_height=height, image_width=width))
     obs = env.reset(seed=1)
-    assert obs["wrist"].shape == (64, 80, 3) and obs["overhead"].shape == (64, 80, 3)
+    assert obs["wrist"].shape == (height, width, 3) and obs["overhead"].shape == (height, width, 3)
     env.close()
 
 

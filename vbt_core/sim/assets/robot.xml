@@ -13,7 +13,7 @@
 
   <visual>
     <quality shadowsize="0" offsamples="0"/>
-    <global offwidth="640" offheight="480"/>
+    <global offwidth="1280" offheight="720"/>
     <headlight ambient="0.3 0.3 0.3" diffuse="0.4 0.4 0.4" specular="0 0 0"/>
   </visual>
 
