@@ -1,6 +1,12 @@
-"""`vbt serve`: the API and pages under uvicorn, and the viser cockpit, in one process."""
+"""`vbt serve`: the API and pages under uvicorn, and the viser cockpit, in one process, plus
+(by default) one `vbt worker` subprocess: a process of its own, so training never stalls the
+API, and a worker that dies takes nothing else with it."""
 
 from __future__ import annotations
+
+import os
+import subprocess
+import sys
 
 import uvicorn
 from sqlalchemy import select
@@ -32,7 +38,23 @@ def cockpit_callbacks(sessions: sessionmaker[Session]):
     return make_session, login, resumable
 
 
-def serve(settings: Settings) -> None:
+def start_worker(settings: Settings) -> subprocess.Popen:
+    """`vbt worker` on the same database and data folder (it inherits the environment)."""
+    return subprocess.Popen([sys.executable, "-m", "app.cli", "worker"],
+                            env={**os.environ, "VBT_DATABASE_URL": settings.database_url,
+                                 "VBT_DATA_DIR": str(settings.data_dir)})
+
+
+def stop_worker(worker: subprocess.Popen) -> None:
+    """SIGTERM: the worker hands its job back to the queue, so the next one resumes it at once."""
+    worker.terminate()
+    try:
+        worker.wait(timeout=30)
+    except subprocess.TimeoutExpired:
+        worker.kill()
+
+
+def serve(settings: Settings, worker: bool = True) -> None:
     sessions = open_store(settings.database_url)
     with sessions.begin() as session:
         admin_token = ensure_admin(session, settings.data_dir)
@@ -44,6 +66,8 @@ def serve(settings: Settings) -> None:
     print(f"  pages and API  {api_url}   (OpenAPI: {api_url}docs)")
     print(f"  cockpit        {cockpit_url}")
     print(f"  database       {settings.database_url}")
+    worker_process = start_worker(settings) if worker else None
+    print(f"  worker         {f'pid {worker_process.pid}' if worker_process else 'none (--no-worker)'}")
     if admin_token:
         print(f"First start: created user 'admin'. Its token (also in {settings.data_dir / ADMIN_TOKEN_FILE}):")
         print(admin_token, flush=True)
@@ -51,3 +75,5 @@ def serve(settings: Settings) -> None:
         uvicorn.run(app, host=settings.host, port=settings.api_port, log_level="warning")
     finally:
         cockpit.stop()
+        if worker_process is not None:
+            stop_worker(worker_process)

@@ -19,6 +19,11 @@ class Settings(BaseSettings):
     host: str = "127.0.0.1"
     api_port: int = 8000
     cockpit_port: int = 8080
+    # The worker: how often it heartbeats, after how long without one a running job counts as
+    # abandoned (its worker died) and is claimed again, and how often an idle worker polls.
+    worker_heartbeat_s: float = 5.0
+    worker_timeout_s: float = 30.0
+    worker_poll_s: float = 1.0
 
 
 def get_settings() -> Settings:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
@@ -132,3 +132,136 @@ class Disagreement(BaseModel):
     simulator: bool | None
     votes: list[LabelerVote]
     final: FrameImages
+
+
+# Jobs, checkpoints, values, evaluations (the worker's part).
+
+class NetIn(BaseModel):
+    """An explicit network instead of the preset's (small tests, ablations)."""
+    model_config = ConfigDict(extra="forbid")
+    image_size: int = Field(ge=8, le=512)
+    channels: list[int] = Field(min_length=1)
+    blocks: list[int] | int = 1
+    feature_dim: int = Field(ge=1)
+    hidden_dims: list[int] = Field(min_length=1)
+
+
+class TrainJobIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["train"]
+    dataset: str = Field(min_length=1, max_length=128)
+    version: int | None = Field(None, ge=1, description="default: the latest")
+    algo: Literal["bc", "awac", "iql"]
+    preset: Literal["small", "paper"] = "small"
+    steps: int = Field(10_000, ge=1, le=10_000_000)
+    seed: int = Field(0, ge=0)
+    batch_size: int = Field(64, ge=1, le=4096)
+    net: NetIn | None = None
+
+
+class EvaluateJobIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["evaluate"]
+    checkpoint_ids: list[int] = Field(min_length=1, max_length=16, description="the policies under test")
+    episodes: int = Field(ge=1, le=10_000)
+    seed: int | None = Field(None, ge=0, description="draws the assignment and scene seeds; default random")
+
+
+JobIn = Annotated[TrainJobIn | EvaluateJobIn, Field(discriminator="kind")]
+
+
+class JobOut(BaseModel):
+    id: int
+    kind: str
+    status: Literal["queued", "running", "done", "failed", "cancelled"]
+    params: dict
+    progress: float
+    error: str | None
+    worker: str | None
+    attempt: int
+    checkpoint_id: int | None
+    metrics: list[dict] | None = Field(description="train: one record per logged step; null in lists")
+    created_at: str | None
+    started_at: str | None
+    heartbeat_at: str | None
+    finished_at: str | None
+
+
+class CheckpointOut(BaseModel):
+    id: int
+    job_id: int | None
+    dataset: str
+    dataset_version: int
+    algo: str
+    preset: str
+    step: int
+    created_at: str | None
+
+
+class EpisodeValues(BaseModel):
+    episode_id: int
+    checkpoint_id: int
+    num_steps: int
+    q: list[float] = Field(description="Q(s_t, a_t), one per step")
+    v: list[float] = Field(description="V(s_t), one per step")
+    key_events: list[KeyEventOut]
+
+
+class Stat(BaseModel):
+    mean: float | None
+    se: float | None = Field(description="standard error of the mean; null under 2 values")
+    n: int
+
+
+class KeyStepValues(BaseModel):
+    q: Stat
+    v: Stat
+
+
+class KeyStepSummary(BaseModel):
+    checkpoint_id: int
+    dataset: str
+    episodes: int
+    key_steps: dict[str, KeyStepValues]
+
+
+class SplitHistogram(BaseModel):
+    counts: list[int]
+    density: list[float]
+    n: int
+    mean: float | None
+
+
+class QHistograms(BaseModel):
+    checkpoint_id: int
+    edges: list[float]
+    train: SplitHistogram
+    heldout: SplitHistogram
+
+
+class PolicyResult(BaseModel):
+    dataset: str
+    algo: str
+    checkpoint_ids: list[int]
+    episodes: int
+    labeled: int
+    success_rate: float | None = Field(description="labelers' majority, over labeled episodes")
+    success_se: float | None
+    sim_success_rate: float | None = Field(description="simulator ground truth, over all episodes")
+    sim_success_se: float | None
+
+
+class EvaluationResults(BaseModel):
+    job_id: int
+    status: str
+    progress: float
+    episodes: int
+    results: list[PolicyResult]
+
+
+class ResearchEpisode(BaseModel):
+    id: int
+    protocol: str
+    num_steps: int
+    success: bool | None
+    split: str

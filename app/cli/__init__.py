@@ -6,9 +6,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from app.cli import bench, collect, dataset, db, episodes, serve, users
+from app.cli import bench, collect, dataset, db, episodes, serve, train, users, worker
 
-COMMAND_MODULES = [serve, users, collect, episodes, dataset, db, bench]
+COMMAND_MODULES = [serve, worker, users, collect, episodes, dataset, train, db, bench]
 
 
 def build_parser() -> argparse.ArgumentParser:

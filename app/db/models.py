@@ -33,7 +33,9 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 from vbt_core.protocols import PROTOCOLS as PROTOCOL_CLASSES
 
 ROLES = ("operator", "labeler", "researcher", "admin")
-PROTOCOLS = tuple(PROTOCOL_CLASSES)
+# "evaluation": a policy's rollout recorded by an A/B evaluation (no operator protocol).
+EVALUATION_PROTOCOL = "evaluation"
+PROTOCOLS = (*PROTOCOL_CLASSES, EVALUATION_PROTOCOL)
 EPISODE_STATUSES = ("recording", "complete", "discarded", "incomplete")
 FINISHED_STATUSES = ("complete", "discarded")
 LABEL_SOURCES = ("simulator", "operator", "majority")
@@ -241,3 +243,66 @@ class VoteEvent(Base):
     round: Mapped[int] = mapped_column(Integer)
     reason: Mapped[str | None] = mapped_column(String(255))
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+# Jobs (migration 0003). The worker claims a queued job (or a running one whose heartbeat
+# expired) with one guarded UPDATE; `attempt` is bumped by each claim, and every later write
+# of the claimant is guarded by (worker, attempt), so a worker that lost its job (cancelled,
+# or re-claimed after a stall) can never overwrite its successor.
+JOB_KINDS = ("train", "analyze", "evaluate")
+JOB_STATUSES = ("queued", "running", "done", "failed", "cancelled")
+
+
+class Job(Base):
+    __tablename__ = "jobs"
+    __table_args__ = (CheckConstraint(one_of("kind", JOB_KINDS), name="kind"),
+                      CheckConstraint(one_of("status", JOB_STATUSES), name="status"))
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    kind: Mapped[str] = mapped_column(String(16))
+    status: Mapped[str] = mapped_column(String(16), index=True, default="queued")
+    params: Mapped[dict[str, Any]]
+    progress: Mapped[float] = mapped_column(Float, default=0.0)
+    # Training: the logged metric records ({"step", losses...}); evaluation: counts.
+    metrics: Mapped[list | None] = mapped_column(JSON)
+    error: Mapped[str | None] = mapped_column(String(4000))
+    worker: Mapped[str | None] = mapped_column(String(128))
+    attempt: Mapped[int] = mapped_column(Integer, default=0)
+    created_by: Mapped[int | None] = mapped_column(ForeignKey("users.id", ondelete="SET NULL"))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    started_at: Mapped[datetime | None]
+    heartbeat_at: Mapped[datetime | None]
+    finished_at: Mapped[datetime | None]
+
+
+class Checkpoint(Base):
+    """A trained model: the run directory it lives in and the step it was saved at; a train
+    job's checkpoint is the one with its job_id."""
+
+    __tablename__ = "checkpoints"
+    __table_args__ = (UniqueConstraint("path", "step"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), index=True)
+    dataset: Mapped[str] = mapped_column(String(128))
+    dataset_version: Mapped[int] = mapped_column(Integer)
+    algo: Mapped[str] = mapped_column(String(8))
+    preset: Mapped[str] = mapped_column(String(16))
+    step: Mapped[int] = mapped_column(Integer)
+    path: Mapped[str] = mapped_column(String(1024))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class EvaluationEpisode(Base):
+    """Which policy ran an evaluation rollout. Only researchers' endpoints read this table:
+    the episode itself (and so the labeling queue) says nothing about the policy."""
+
+    __tablename__ = "evaluation_episodes"
+    __table_args__ = (UniqueConstraint("job_id", "index"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    job_id: Mapped[int] = mapped_column(ForeignKey("jobs.id", ondelete="CASCADE"), index=True)
+    index: Mapped[int] = mapped_column(Integer)
+    episode_id: Mapped[int] = mapped_column(ForeignKey("episodes.id", ondelete="CASCADE"), unique=True)
+    checkpoint_id: Mapped[int] = mapped_column(ForeignKey("checkpoints.id", ondelete="RESTRICT"), index=True)
+    seed: Mapped[int] = mapped_column(BigInteger)

@@ -12,7 +12,8 @@ from app.db.migrate import current_revision, downgrade_database, head_revision, 
 from app.db.models import Base
 
 FIRST = {"users", "episodes", "steps", "frames", "key_events", "datasets", "dataset_episodes"}
-TABLES = FIRST | {"label_requests", "votes", "vote_events"}
+LABELING = FIRST | {"label_requests", "votes", "vote_events"}
+TABLES = LABELING | {"jobs", "checkpoints", "evaluation_episodes"}
 
 
 def table_names(url: str) -> set[str]:
@@ -29,8 +30,8 @@ def test_upgrade_empty_downgrade_one_step_upgrade_again(db_url):
     assert current_revision(db_url) == head_revision()
     assert table_names(db_url) == TABLES
     downgrade_database(db_url, "-1")
-    assert current_revision(db_url) == "0001"
-    assert table_names(db_url) == FIRST
+    assert current_revision(db_url) == "0002"
+    assert table_names(db_url) == LABELING
     downgrade_database(db_url, "base")
     assert table_names(db_url) == set()
     upgrade_database(db_url)

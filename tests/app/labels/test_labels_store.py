@@ -101,7 +101,7 @@ def test_rewards_follow_the_majority_label(sessions, labelers):
         labels.reopen(session, ids[0], labelers["a"], "a dataset relies on it")
 
 
-def test_migration_down_one_step_and_up_again(tmp_path):
+def test_labeling_migration_goes_down_and_up_again(tmp_path):
     url = f"sqlite:///{tmp_path / 'fresh.db'}"
 
     def tables():
@@ -113,7 +113,7 @@ def test_migration_down_one_step_and_up_again(tmp_path):
 
     upgrade_database(url)
     assert current_revision(url) == head_revision() and LABEL_TABLES <= tables()
-    downgrade_database(url, "-1")
+    downgrade_database(url, "0001")
     assert current_revision(url) == "0001"
     assert not LABEL_TABLES & tables() and {"episodes", "users", "frames"} <= tables()
     upgrade_database(url)

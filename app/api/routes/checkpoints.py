@@ -1,0 +1,57 @@
+"""Checkpoints and what their value functions say (paper Figs. 4-6), as JSON (researchers)."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, HTTPException, Query, status
+
+from app.api.deps import ResearcherUser, SessionDep
+from app.api.schemas import CheckpointOut, EpisodeValues, KeyStepSummary, QHistograms
+from app.db.jobs import checkpoint_to_dict, list_checkpoints
+from app.db.models import Checkpoint
+from app import values
+
+router = APIRouter(prefix="/checkpoints", tags=["checkpoints"])
+
+
+def _checkpoint(session, checkpoint_id: int) -> Checkpoint:
+    found = session.get(Checkpoint, checkpoint_id)
+    if found is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"checkpoint {checkpoint_id}: not found")
+    return found
+
+
+def _computed(compute):
+    """LookupError (no such episode or dataset) and ValueError (BC learns no Q) become 4xx."""
+    try:
+        return compute()
+    except LookupError as error:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, str(error).strip("'\"")) from None
+    except ValueError as error:
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, str(error)) from None
+
+
+@router.get("", response_model=list[CheckpointOut])
+def list_(session: SessionDep, _: ResearcherUser):
+    return [checkpoint_to_dict(c) for c in list_checkpoints(session)]
+
+
+@router.get("/{checkpoint_id}/values", response_model=EpisodeValues)
+def episode_values(checkpoint_id: int, session: SessionDep, _: ResearcherUser,
+                   episode: int = Query(description="episode id")):
+    checkpoint = _checkpoint(session, checkpoint_id)
+    return _computed(lambda: values.episode_values(session, checkpoint, episode))
+
+
+@router.get("/{checkpoint_id}/key-steps", response_model=KeyStepSummary)
+def key_steps(checkpoint_id: int, session: SessionDep, _: ResearcherUser,
+              dataset: str | None = Query(None, description="whose held-out VBT episodes; default the checkpoint's"),
+              version: int | None = Query(None, ge=1)):
+    checkpoint = _checkpoint(session, checkpoint_id)
+    return _computed(lambda: values.key_step_summary(session, checkpoint, dataset, version))
+
+
+@router.get("/{checkpoint_id}/q-histogram", response_model=QHistograms)
+def q_histogram(checkpoint_id: int, session: SessionDep, _: ResearcherUser,
+                bins: int = Query(30, ge=2, le=200)):
+    checkpoint = _checkpoint(session, checkpoint_id)
+    return _computed(lambda: values.q_histograms(session, checkpoint, bins))

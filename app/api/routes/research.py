@@ -1,0 +1,41 @@
+"""What the research page needs besides values: a dataset's episodes by split, and any
+episode's frames (researchers only; labelers see frames only through their blinded queue)."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, HTTPException, Path, Query, Response, status
+from sqlalchemy import select
+
+from app.api.deps import ResearcherUser, SessionDep
+from app.api.schemas import ResearchEpisode
+from app.db.models import SPLITS, DatasetEpisode, Episode, Frame
+from app.db.queries import get_dataset
+
+router = APIRouter(prefix="/research", tags=["research"])
+
+
+@router.get("/datasets/{name}/episodes", response_model=list[ResearchEpisode])
+def dataset_episodes(name: str, session: SessionDep, _: ResearcherUser,
+                     version: int | None = Query(None, ge=1), split: str | None = Query(None, description="train or heldout")):
+    if split is not None and split not in SPLITS:
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, f"split: expected one of {', '.join(SPLITS)}")
+    try:
+        dataset = get_dataset(session, name, version)
+    except LookupError as error:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, str(error).strip("'\"")) from None
+    query = (select(Episode, DatasetEpisode.split).join(DatasetEpisode, DatasetEpisode.episode_id == Episode.id)
+             .where(DatasetEpisode.dataset_id == dataset.id).order_by(Episode.id))
+    if split is not None:
+        query = query.where(DatasetEpisode.split == split)
+    return [{"id": e.id, "protocol": e.protocol, "num_steps": e.num_steps, "success": e.success, "split": s}
+            for e, s in session.execute(query)]
+
+
+@router.get("/episodes/{episode_id}/frames/{index}/{camera}", response_class=Response,
+            responses={200: {"content": {"image/png": {}}}})
+def frame(episode_id: int, session: SessionDep, _: ResearcherUser, index: int = Path(ge=0),
+          camera: str = Path(pattern="^(wrist|overhead)$")) -> Response:
+    png = session.scalar(select(getattr(Frame, camera)).where(Frame.episode_id == episode_id, Frame.index == index))
+    if png is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"episode {episode_id}: no frame {index}")
+    return Response(png, media_type="image/png", headers={"Cache-Control": "private, max-age=3600"})

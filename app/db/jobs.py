@@ -1,0 +1,133 @@
+"""The job queue in the database: enqueue, atomic claim, guarded progress writes, cancel.
+
+A claim is one UPDATE whose WHERE re-checks that the job is still claimable, so two workers
+racing for the same row cannot both win: SQLite serialises writers, and PostgreSQL re-evaluates
+the WHERE on the row version the first claimant committed (the loser matches nothing and tries
+the next job). A claimable job is a queued one, or a running one whose heartbeat is older than
+the timeout (its worker died). Every later write of the claimant is guarded by
+(worker, attempt, status='running'): once a job is cancelled or re-claimed, the old worker's
+writes match no row and it stops.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+from datetime import datetime, timedelta
+
+from sqlalchemy import and_, func, or_, select, update
+from sqlalchemy.orm import Session, sessionmaker
+
+from app.db.models import JOB_KINDS, Checkpoint, Job, utcnow
+from app.db.queries import isoformat
+
+CLAIM_RETRIES = 5
+
+
+def worker_tag() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def create_job(session: Session, kind: str, params: dict, user_id: int | None = None) -> Job:
+    if kind not in JOB_KINDS:
+        raise ValueError(f"kind: expected one of {', '.join(JOB_KINDS)}, got {kind!r}")
+    job = Job(kind=kind, status="queued", params=params, progress=0.0, metrics=[], attempt=0,
+              created_by=user_id)
+    session.add(job)
+    session.flush()
+    return job
+
+
+def _claimable(cutoff: datetime):
+    return or_(Job.status == "queued", and_(Job.status == "running", Job.heartbeat_at < cutoff))
+
+
+def claim(sessions: sessionmaker[Session], worker: str, timeout_s: float) -> Job | None:
+    """Take the oldest claimable job for `worker`; None when there is none."""
+    for _ in range(CLAIM_RETRIES):
+        now = utcnow()
+        claimable = _claimable(now - timedelta(seconds=timeout_s))
+        oldest = select(Job.id).where(claimable).order_by(Job.id).limit(1).scalar_subquery()
+        with sessions.begin() as session:
+            claimed = session.scalar(
+                update(Job).where(Job.id == oldest, claimable)
+                .values(status="running", worker=worker, attempt=Job.attempt + 1, heartbeat_at=now,
+                        started_at=func.coalesce(Job.started_at, now))
+                .returning(Job.id))
+            if claimed is not None:
+                return session.get(Job, claimed)
+            if session.scalar(select(func.count()).select_from(Job).where(claimable)) == 0:
+                return None
+    return None
+
+
+def _ours(job: Job):
+    return and_(Job.id == job.id, Job.worker == job.worker, Job.attempt == job.attempt, Job.status == "running")
+
+
+def touch(sessions: sessionmaker[Session], job: Job, **values) -> bool:
+    """Heartbeat (and write `values`) if `job` is still this claim's; False: it was lost."""
+    with sessions.begin() as session:
+        result = session.execute(update(Job).where(_ours(job)).values(heartbeat_at=utcnow(), **values))
+        return result.rowcount == 1
+
+
+def finish(sessions: sessionmaker[Session], job: Job, status: str, error: str | None = None) -> bool:
+    values = {"status": status, "error": error, "finished_at": utcnow()}
+    if status == "done":
+        values["progress"] = 1.0
+    return touch(sessions, job, **values)
+
+
+def cancel(session: Session, job_id: int) -> Job | None:
+    """Cancel a queued or running job (a running worker notices at its next write)."""
+    job = session.get(Job, job_id)
+    if job is None:
+        return None
+    session.execute(update(Job).where(Job.id == job_id, Job.status.in_(("queued", "running")))
+                    .values(status="cancelled", finished_at=utcnow()))
+    session.flush()
+    session.refresh(job)
+    return job
+
+
+def list_jobs(session: Session, kind: str | None = None, limit: int = 100) -> list[Job]:
+    query = select(Job).order_by(Job.id.desc()).limit(limit)
+    if kind is not None:
+        query = query.where(Job.kind == kind)
+    return list(session.scalars(query))
+
+
+def add_checkpoint(session: Session, job_id: int | None, dataset: str, version: int, algo: str, preset: str,
+                   step: int, path: str) -> Checkpoint:
+    """The checkpoint row for (path, step), created once (a re-run job finds it)."""
+    found = session.scalar(select(Checkpoint).where(Checkpoint.path == path, Checkpoint.step == step))
+    if found is None:
+        found = Checkpoint(job_id=job_id, dataset=dataset, dataset_version=version, algo=algo, preset=preset,
+                           step=step, path=path)
+        session.add(found)
+        session.flush()
+    return found
+
+
+def job_checkpoint_id(session: Session, job_id: int) -> int | None:
+    return session.scalar(select(func.max(Checkpoint.id)).where(Checkpoint.job_id == job_id))
+
+
+def list_checkpoints(session: Session) -> list[Checkpoint]:
+    return list(session.scalars(select(Checkpoint).order_by(Checkpoint.id)))
+
+
+def job_to_dict(session: Session, job: Job, with_metrics: bool = True) -> dict:
+    return {"id": job.id, "kind": job.kind, "status": job.status, "params": job.params,
+            "progress": job.progress, "error": job.error, "worker": job.worker, "attempt": job.attempt,
+            "checkpoint_id": job_checkpoint_id(session, job.id),
+            "metrics": (job.metrics or []) if with_metrics else None,
+            "created_at": isoformat(job.created_at), "started_at": isoformat(job.started_at),
+            "heartbeat_at": isoformat(job.heartbeat_at), "finished_at": isoformat(job.finished_at)}
+
+
+def checkpoint_to_dict(checkpoint: Checkpoint) -> dict:
+    return {"id": checkpoint.id, "job_id": checkpoint.job_id, "dataset": checkpoint.dataset,
+            "dataset_version": checkpoint.dataset_version, "algo": checkpoint.algo, "preset": checkpoint.preset,
+            "step": checkpoint.step, "created_at": isoformat(checkpoint.created_at)}

@@ -1,0 +1,1 @@
+"""The background worker: claims jobs from the database and runs them (train, evaluate)."""

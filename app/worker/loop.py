@@ -1,0 +1,105 @@
+"""`vbt worker`'s loop: claim a job, run its handler with a heartbeat thread beside it, record
+how it ended. A handler reports through `JobContext.report`, which raises `JobLost` once the
+job is no longer this claim's (cancelled, or re-claimed after a stall), so it stops at once."""
+
+from __future__ import annotations
+
+import signal
+import threading
+import time
+import traceback
+from collections.abc import Callable
+
+from sqlalchemy.orm import Session, sessionmaker
+
+from app.db.jobs import claim, finish, touch, worker_tag
+from app.db.models import Job
+from app.settings import Settings
+
+
+class JobLost(Exception):
+    """The job was cancelled or taken over: stop without writing to it."""
+
+
+class JobContext:
+    def __init__(self, sessions: sessionmaker[Session], settings: Settings, job: Job):
+        self.sessions, self.settings, self.job = sessions, settings, job
+        self.lost = threading.Event()
+
+    def report(self, **values) -> None:
+        """Write progress or metrics (with a heartbeat); JobLost if the job is not ours any more."""
+        if self.lost.is_set() or not touch(self.sessions, self.job, **values):
+            self.lost.set()
+            raise JobLost(f"job {self.job.id}: no longer ours")
+
+    def check(self) -> None:
+        if self.lost.is_set():
+            raise JobLost(f"job {self.job.id}: no longer ours")
+
+
+Handler = Callable[[JobContext], None]
+
+
+def handlers() -> dict[str, Handler]:
+    # Imported here: they pull in JAX and MuJoCo, which `vbt serve` itself never needs.
+    from app.worker.evaluate import run_evaluation
+    from app.worker.train import run_training
+
+    return {"train": run_training, "evaluate": run_evaluation}
+
+
+def _beat(ctx: JobContext, stop: threading.Event) -> None:
+    while not stop.wait(ctx.settings.worker_heartbeat_s):
+        if not touch(ctx.sessions, ctx.job):
+            ctx.lost.set()
+            return
+
+
+def run_job(sessions: sessionmaker[Session], settings: Settings, job: Job, table: dict[str, Handler]) -> str:
+    """Run one claimed job to its end; returns the status it ended with (as this worker saw it)."""
+    ctx, stop = JobContext(sessions, settings, job), threading.Event()
+    beat = threading.Thread(target=_beat, args=(ctx, stop), daemon=True)
+    beat.start()
+    try:
+        handler = table.get(job.kind)
+        if handler is None:
+            raise ValueError(f"kind: this worker runs {', '.join(table)}, not {job.kind!r}")
+        handler(ctx)
+        return "done" if finish(sessions, job, "done") else "lost"
+    except JobLost:
+        return "lost"
+    except (KeyboardInterrupt, SystemExit):
+        touch(sessions, job, status="queued")  # stopped on purpose: let the next worker resume it now
+        raise
+    except Exception as error:  # noqa: BLE001 - any failure is the job's, recorded for the UI
+        message = f"{type(error).__name__}: {error}"
+        traceback.print_exc()
+        finish(sessions, job, "failed", error=message[:4000])
+        return "failed"
+    finally:
+        stop.set()
+        beat.join()
+
+
+def _exit(*_) -> None:
+    raise SystemExit(0)
+
+
+def work(sessions: sessionmaker[Session], settings: Settings, once: bool = False) -> int:
+    """Claim and run jobs until stopped (SIGTERM/SIGINT); with `once`, until the queue is empty.
+    Returns how many jobs this worker ran."""
+    signal.signal(signal.SIGTERM, _exit)
+    tag, table, ran = worker_tag(), None, 0
+    print(f"worker {tag}: waiting for jobs", flush=True)
+    while True:
+        job = claim(sessions, tag, settings.worker_timeout_s)
+        if job is None:
+            if once:
+                return ran
+            time.sleep(settings.worker_poll_s)
+            continue
+        print(f"worker {tag}: job {job.id} ({job.kind}, attempt {job.attempt})", flush=True)
+        table = table or handlers()  # loaded on the first job: an idle worker stays light
+        status = run_job(sessions, settings, job, table)
+        print(f"worker {tag}: job {job.id} {status}", flush=True)
+        ran += 1

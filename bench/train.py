@@ -1,0 +1,150 @@
+"""Grad steps per second of BC, AWAC and IQL at a preset, on synthetic batches; prints one JSON.
+
+    python bench/train.py [--preset small] [--batch-size 64] [--seconds 6]
+
+Per algorithm: `grad_steps_per_s` runs the update back to back as the training loop does
+(dispatched without waiting, so the next batch's augmentation overlaps this step's
+gradient), on a batch already on the device; it is the best of several windows, the figure
+closest to an idle machine, with the median beside it. `with_sampling` is the rate `train`
+logs on an in-memory numpy source of 96x96 frames (sampling prefetched, as in training). FLOPs per step are XLA's cost analysis
+of the compiled stages; the peak is cores x clock x 32 fp32 FLOP/cycle (AVX2: two FMA units
+of 8 lanes), and twice that where the CPU has AVX-512. Other processes on the machine slow
+every figure: `load_average` says how busy it was.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import tempfile
+import time
+from dataclasses import replace
+
+import jax
+import numpy as np
+
+from vbt_core.learn.agent import create_agent
+from vbt_core.learn.config import ALGOS, AugmentConfig, TrainConfig
+from vbt_core.learn.source import observation_spec
+from vbt_core.learn.train import train
+from vbt_core.learn.updates import UPDATES
+
+STORED_SIZE, FRAMES = 96, 4
+
+
+class RandomSource:
+    """Transitions with random frames at the stored resolution (the sampling cost is real)."""
+
+    def __init__(self, size: int = 512, seed: int = 0):
+        rng = np.random.default_rng(seed)
+        self.frames = {cam: rng.integers(0, 256, (size, FRAMES, STORED_SIZE, STORED_SIZE, 3), np.uint8)
+                       for cam in ("wrist", "overhead")}
+        self.size = size
+
+    def __len__(self) -> int:
+        return self.size
+
+    def sample(self, batch_size: int, rng: np.random.Generator) -> dict:
+        def obs(idx):
+            return {**{cam: f[idx] for cam, f in self.frames.items()},
+                    "ee_pos": rng.uniform(0.2, 0.6, (batch_size, FRAMES, 3)).astype(np.float32),
+                    "gripper_closed": rng.integers(0, 2, (batch_size, FRAMES)).astype(np.float32)}
+
+        return {"observations": obs(rng.integers(0, self.size, batch_size)),
+                "next_observations": obs(rng.integers(0, self.size, batch_size)),
+                "actions": np.concatenate([rng.uniform(-0.05, 0.05, (batch_size, 3)),
+                                           rng.integers(0, 2, (batch_size, 2))], 1).astype(np.float32),
+                "rewards": np.full(batch_size, -0.01, np.float32),
+                "masks": np.ones(batch_size, np.float32)}
+
+
+def peak_gflops() -> dict:
+    cores = len(os.sched_getaffinity(0))
+    mhz = max(float(line.split(":")[1]) for line in open("/proc/cpuinfo") if line.startswith("cpu MHz"))
+    flags = next(line for line in open("/proc/cpuinfo") if line.startswith("flags")).split()
+    peak = {"cores": cores, "clock_ghz": round(mhz / 1000, 3), "avx2_fma": round(cores * mhz * 32 / 1000, 1)}
+    if "avx512f" in flags:
+        peak["avx512_fma"] = 2 * peak["avx2_fma"]
+    return peak
+
+
+def windows(run_steps, seconds: float, window: float = 1.0) -> tuple[list[float], int]:
+    """Steps per second in consecutive windows of about `window` seconds, and steps run."""
+    rates, total, end = [], 0, time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        start, n = time.perf_counter(), 0
+        while time.perf_counter() - start < window:
+            run_steps(4)
+            n += 4
+        rates.append(n / (time.perf_counter() - start))
+        total += n
+    return rates, total
+
+
+def bench(config: TrainConfig, seconds: float, source: RandomSource) -> dict:
+    rng = np.random.default_rng(0)
+    batch = source.sample(config.batch_size, rng)
+    agent = create_agent(config, observation_spec(batch["observations"]))
+    update = UPDATES[config.algo]
+    flops = update.compiled_flops(agent, batch, config)
+    device_batch = jax.device_put(batch)
+    state = {"agent": agent}
+
+    def steps(n):
+        for _ in range(n):
+            state["agent"], metrics = update(state["agent"], device_batch, config)
+        jax.block_until_ready(metrics)
+
+    steps(3)
+    cpu = time.process_time()
+    rates, n = windows(steps, seconds)
+    cpu_ms = (time.process_time() - cpu) / n * 1000
+    best = max(rates)
+    return {"grad_steps_per_s": round(best, 2), "median": round(float(np.median(rates)), 2),
+            "with_sampling": training_rate(config, source, best * seconds / 2), "cpu_ms_per_step": round(cpu_ms, 1),
+            "gflop_per_step": round(flops / 1e9, 3), "achieved_gflops": round(flops * best / 1e9, 1)}
+
+
+def training_rate(config: TrainConfig, source: RandomSource, steps: float) -> float:
+    """Best steps/s that `train` itself logs (prefetched sampling, checkpoint at the end)."""
+    steps = max(40, int(steps) // 20 * 20)
+    rates = []
+    with tempfile.TemporaryDirectory() as workdir:
+        train(replace(config, steps=steps, log_every=20, checkpoint_every=steps), source, workdir,
+              on_metrics=lambda step, m: rates.append(m["steps_per_s"]))
+    return round(max(rates[1:]), 2)  # the first window holds the warm-up
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--preset", default="small")
+    parser.add_argument("--batch-size", type=int, default=64)
+    parser.add_argument("--seconds", type=float, default=6.0)
+    parser.add_argument("--algos", default=",".join(ALGOS))
+    args = parser.parse_args()
+    source, peak = RandomSource(), peak_gflops()
+    net = TrainConfig(preset=args.preset).network
+    out = {"preset": args.preset, "batch_size": args.batch_size, "image_size": net.image_size,
+           "stored_image_size": STORED_SIZE, "channels": list(net.channels), "blocks": list(net.blocks),
+           "device": f"{jax.devices()[0].platform} ({platform.machine()}, {peak['cores']} cores)",
+           "jax": jax.__version__, "peak_gflops": peak, "load_average_before": os.getloadavg()[0], "algos": {}}
+    runs = [(algo, TrainConfig(algo=algo, preset=args.preset, batch_size=args.batch_size))
+            for algo in args.algos.split(",")]
+    if "iql" in args.algos:  # what the augmentations cost
+        runs.append(("iql_no_augmentation", TrainConfig(algo="iql", preset=args.preset, batch_size=args.batch_size,
+                                                        augment=AugmentConfig.off())))
+    for name, config in runs:
+        result = bench(config, args.seconds, source)
+        result["fraction_of_avx2_peak"] = round(result["achieved_gflops"] / peak["avx2_fma"], 3)
+        if "avx512_fma" in peak:
+            result["fraction_of_avx512_peak"] = round(result["achieved_gflops"] / peak["avx512_fma"], 3)
+        out["algos"][name] = result
+    out["load_average_after"] = os.getloadavg()[0]
+    out["grad_steps_per_s"] = {name: r["grad_steps_per_s"] for name, r in out["algos"].items()}
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()

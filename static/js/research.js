@@ -1,0 +1,197 @@
+// The research page: start training and watch its losses, Q/V over an episode with its key
+// events and both cameras at the hovered step, key-step averages, train vs held-out Q
+// histograms, and blinded A/B evaluations. Every number comes from a GET endpoint.
+import { api, row } from "./api.js";
+import { $, image, login, setImage } from "./label-common.js";
+import uPlot from "/vendor/uplot/uPlot.esm.js";
+
+const COLORS = ["#c0392b", "#2471a3", "#229954", "#7d3c98", "#d68910", "#17a589"];
+const KEY_KINDS = ["missed_grasp", "recovery_open", "successful_grasp"];
+const fmt = (s) => (s.mean === null ? "n/a" : `${s.mean.toFixed(3)} ± ${s.se === null ? "n/a" : s.se.toFixed(3)} (n=${s.n})`);
+const pct = (p, se) => (p === null ? "n/a" : `${(100 * p).toFixed(1)}% ± ${(100 * se).toFixed(1)}`);
+const plots = {};
+let watched = null;
+let checkpoints = [];
+
+function plot(id, series, data, opts = {}) {
+  plots[id]?.destroy();
+  const el = $(id);
+  el.replaceChildren();
+  plots[id] = new uPlot({ width: 720, height: 260, scales: { x: { time: false } }, series: [{}, ...series.map(
+    (label, i) => ({ label, stroke: COLORS[i % COLORS.length], width: 1.5, ...(opts.series?.[i] || {}) }))], ...opts },
+  data, el);
+  return plots[id];
+}
+
+// --- training -----------------------------------------------------------------------------
+async function refreshJobs() {
+  const jobs = await api("/jobs");
+  $("job-rows").replaceChildren(...jobs.map((job) => {
+    const what = job.kind === "train" ? `${job.params.algo} on ${job.params.dataset} (${job.params.steps} steps)`
+      : `${job.params.episodes} episodes, checkpoints ${job.params.checkpoint_ids.join(", ")}`;
+    const tr = row([job.id, job.kind, what, job.status, "", job.error]);
+    tr.dataset.job = job.id;
+    const bar = Object.assign(document.createElement("progress"), { max: 1, value: job.progress });
+    tr.children[4].append(bar);
+    const actions = document.createElement("td");
+    if (job.status === "queued" || job.status === "running") {
+      const cancel = Object.assign(document.createElement("button"), { textContent: "Cancel" });
+      cancel.onclick = () => api(`/jobs/${job.id}/cancel`, { method: "POST" }).then(refreshJobs);
+      actions.append(cancel);
+    }
+    const show = Object.assign(document.createElement("button"), { textContent: job.kind === "train" ? "Losses" : "Results" });
+    show.onclick = () => (job.kind === "train" ? watch(job.id) : showEvaluation(job.id));
+    actions.append(show);
+    tr.append(actions);
+    return tr;
+  }));
+  if (watched !== null) await showLosses(watched);
+  if (jobs.some((j) => j.status === "done") && jobs.length) await refreshCheckpoints();
+}
+
+async function watch(jobId) {
+  watched = jobId;
+  $("loss-job").textContent = jobId;
+  await showLosses(jobId);
+}
+
+async function showLosses(jobId) {
+  const job = await api(`/jobs/${jobId}`);
+  const metrics = job.metrics || [];
+  const keys = metrics.length ? Object.keys(metrics[0]).filter((k) => k.endsWith("loss")) : [];
+  if (!keys.length) return;
+  plot("loss-plot", keys, [metrics.map((m) => m.step), ...keys.map((k) => metrics.map((m) => m[k]))]);
+  $("loss-plot").dataset.points = metrics.length;
+}
+
+$("train-form").addEventListener("submit", async (event) => {
+  event.preventDefault();
+  const body = { kind: "train", dataset: $("train-dataset").value.trim(), algo: $("train-algo").value,
+    preset: $("train-preset").value, steps: Number($("train-steps").value), batch_size: Number($("train-batch").value) };
+  try {
+    if ($("train-net").value.trim()) body.net = JSON.parse($("train-net").value);
+    const job = await api("/jobs", { method: "POST", body: JSON.stringify(body) });
+    $("status").textContent = "";
+    await watch(job.id);
+    await refreshJobs();
+  } catch (error) {
+    $("status").textContent = `Could not start: ${error.message}`;
+  }
+});
+
+// --- checkpoints and values ---------------------------------------------------------------
+async function refreshCheckpoints() {
+  const found = await api("/checkpoints");
+  if (found.length === checkpoints.length) return;
+  checkpoints = found;
+  const options = () => found.map((c) => new Option(`#${c.id} ${c.algo} on ${c.dataset} v${c.dataset_version} @${c.step}`, c.id));
+  $("value-checkpoint").replaceChildren(...options());
+  $("eval-checkpoints").replaceChildren(...options());
+  $("value-checkpoint").value = found[found.length - 1].id;
+  await loadEpisodes();
+}
+
+const checkpoint = () => checkpoints.find((c) => String(c.id) === $("value-checkpoint").value);
+
+async function loadEpisodes() {
+  const c = checkpoint();
+  if (!c) return;
+  const episodes = await api(`/research/datasets/${encodeURIComponent(c.dataset)}/episodes?version=${c.dataset_version}&split=${$("value-split").value}`);
+  $("value-episode").replaceChildren(...episodes.map((e) => new Option(`episode ${e.id} (${e.protocol}, ${e.num_steps} steps)`, e.id)));
+  await Promise.all([showValues(), showHistogram()]);
+}
+
+function eventMarkers(events) {
+  return (u) => {
+    const { ctx, bbox } = u;
+    ctx.save();
+    events.forEach((e) => {
+      const x = u.valToPos(e.step, "x", true);
+      ctx.strokeStyle = COLORS[2 + KEY_KINDS.indexOf(e.kind)] || "#888";
+      ctx.setLineDash([4, 4]);
+      ctx.beginPath(); ctx.moveTo(x, bbox.top); ctx.lineTo(x, bbox.top + bbox.height); ctx.stroke();
+      ctx.fillStyle = ctx.strokeStyle;
+      ctx.fillText(e.kind, x + 3, bbox.top + 12);
+    });
+    ctx.restore();
+  };
+}
+
+async function showFrames(episodeId, step) {
+  $("frame-step").textContent = step;
+  for (const camera of ["wrist", "overhead"]) {
+    setImage($(`frame-${camera}`), await image(`/api/research/episodes/${episodeId}/frames/${step}/${camera}`));
+  }
+}
+
+async function showValues() {
+  const c = checkpoint();
+  const episodeId = $("value-episode").value;
+  if (!c || !episodeId) return;
+  try {
+    const values = await api(`/checkpoints/${c.id}/values?episode=${episodeId}`);
+    const steps = values.q.map((_, t) => t);
+    let shown = -1;
+    plot("value-plot", ["Q(s_t, a_t)", "V(s_t)"], [steps, values.q, values.v], {
+      hooks: { draw: [eventMarkers(values.key_events)], setCursor: [(u) => {
+        const t = u.cursor.idx;
+        if (t !== null && t !== undefined && t !== shown) { shown = t; showFrames(episodeId, t); }
+      }] } });
+    $("value-plot").dataset.steps = values.num_steps;
+    $("value-events").textContent = values.key_events.map((e) => `${e.kind} at step ${e.step}`).join(" · ") || "no key events";
+    await showFrames(episodeId, 0);
+  } catch (error) {
+    $("value-events").textContent = error.message;
+  }
+}
+
+async function showHistogram() {
+  const c = checkpoint();
+  if (!c || c.algo === "bc") return;
+  const h = await api(`/checkpoints/${c.id}/q-histogram?bins=30`);
+  const centres = h.edges.slice(0, -1).map((e, i) => (e + h.edges[i + 1]) / 2);
+  const stepped = { paths: uPlot.paths.stepped({ align: 0 }) };
+  plot("hist-plot", [`train (n=${h.train.n})`, `held-out (n=${h.heldout.n})`], [centres, h.train.density, h.heldout.density],
+    { series: [stepped, stepped] });
+}
+
+$("value-checkpoint").addEventListener("change", loadEpisodes);
+$("value-split").addEventListener("change", loadEpisodes);
+$("value-episode").addEventListener("change", showValues);
+
+$("key-refresh").addEventListener("click", async () => {
+  const dataset = $("key-dataset").value.trim();
+  const rows = [];
+  for (const c of checkpoints.filter((k) => k.algo !== "bc")) {
+    const s = await api(`/checkpoints/${c.id}/key-steps${dataset ? `?dataset=${encodeURIComponent(dataset)}` : ""}`);
+    rows.push(row([c.id, s.dataset, c.algo, s.episodes, ...KEY_KINDS.map((k) => fmt(s.key_steps[k].q)),
+      ...KEY_KINDS.map((k) => fmt(s.key_steps[k].v))]));
+  }
+  $("key-rows").replaceChildren(...rows);
+});
+
+// --- A/B evaluation -----------------------------------------------------------------------
+async function showEvaluation(jobId) {
+  const r = await api(`/evaluations/${jobId}`);
+  $("eval-rows").replaceChildren(...r.results.map((p) => row([jobId, p.dataset, p.algo, p.episodes, p.labeled,
+    pct(p.success_rate, p.success_se), pct(p.sim_success_rate, p.sim_success_se)])));
+}
+
+$("eval-form").addEventListener("submit", async (event) => {
+  event.preventDefault();
+  const ids = [...$("eval-checkpoints").selectedOptions].map((o) => Number(o.value));
+  try {
+    await api("/jobs", { method: "POST", body: JSON.stringify({ kind: "evaluate", checkpoint_ids: ids,
+      episodes: Number($("eval-episodes").value) }) });
+    await refreshJobs();
+  } catch (error) {
+    $("status").textContent = `Could not start: ${error.message}`;
+  }
+});
+
+login(async () => {
+  $("research").hidden = false;
+  await refreshJobs();
+  await refreshCheckpoints();
+  setInterval(() => refreshJobs().catch((e) => { $("status").textContent = e.message; }), 2000);
+});

@@ -1,0 +1,125 @@
+"""The job queue on a real database: oldest first, one claimant per job even with several
+worker processes racing, heartbeat expiry hands a job over, cancel and failures stick.
+Runs on SQLite, and on PostgreSQL too when VBT_TEST_POSTGRES_URL names an empty database."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+from sqlalchemy import delete
+
+from app.db import jobs
+from app.db.migrate import downgrade_database, open_store
+from app.db.models import Job
+from app.settings import Settings
+from app.worker.evaluate import assignment
+from app.worker.loop import run_job
+
+PG = os.environ.get("VBT_TEST_POSTGRES_URL")
+URLS = ["sqlite", pytest.param("postgres", marks=pytest.mark.skipif(not PG, reason="VBT_TEST_POSTGRES_URL unset"))]
+
+# A worker process that claims until the queue is empty and prints what it got.
+CLAIMER = """
+import json, sys
+from app.db.jobs import claim, finish
+from app.db.migrate import open_store
+sessions, got = open_store(sys.argv[1]), []
+while (job := claim(sessions, sys.argv[2], 60)) is not None:
+    got.append(job.id)
+    assert finish(sessions, job, "done")
+print(json.dumps(got))
+"""
+
+
+@pytest.fixture(params=URLS)
+def url(request, tmp_path):
+    if request.param == "sqlite":
+        yield f"sqlite:///{tmp_path / 'vbt.db'}"
+        return
+    yield PG
+    downgrade_database(PG, "base")
+
+
+@pytest.fixture
+def sessions(url):
+    factory = open_store(url)
+    yield factory
+    factory.kw["bind"].dispose()
+
+
+def add_jobs(sessions, n: int) -> list[int]:
+    with sessions.begin() as session:
+        return [jobs.create_job(session, "train", {"i": i}).id for i in range(n)]
+
+
+def test_claims_oldest_first_and_nothing_when_empty(sessions):
+    first, second = add_jobs(sessions, 2)
+    assert jobs.claim(sessions, "w", 30).id == first
+    assert jobs.claim(sessions, "w", 30).id == second
+    assert jobs.claim(sessions, "w", 30) is None
+
+
+def test_racing_worker_processes_never_share_a_job(sessions, url):
+    ids = add_jobs(sessions, 40)
+    procs = [subprocess.Popen([sys.executable, "-c", CLAIMER, url, f"w{i}"], stdout=subprocess.PIPE, text=True)
+             for i in range(4)]
+    claimed = [json.loads(p.communicate(timeout=120)[0]) for p in procs]
+    flat = [i for got in claimed for i in got]
+    assert sorted(flat) == ids  # each job exactly once
+    with sessions() as session:
+        assert {j.status for j in jobs.list_jobs(session)} == {"done"}
+        assert {j.attempt for j in jobs.list_jobs(session)} == {1}
+
+
+def test_expired_heartbeat_hands_the_job_over_and_the_old_claim_is_dead(sessions):
+    (job_id,) = add_jobs(sessions, 1)
+    old = jobs.claim(sessions, "a", 30)
+    assert jobs.claim(sessions, "b", 30) is None  # heartbeat fresh: not claimable
+    time.sleep(1.2)
+    new = jobs.claim(sessions, "b", 1.0)
+    assert (new.id, new.worker, new.attempt) == (job_id, "b", 2)
+    assert not jobs.touch(sessions, old, progress=0.9)  # a's late writes match nothing
+    assert jobs.touch(sessions, new, progress=0.5)
+
+
+def test_cancel_queued_and_running(sessions):
+    queued, running = add_jobs(sessions, 2)
+    with sessions.begin() as session:
+        jobs.cancel(session, queued)
+    claimed = jobs.claim(sessions, "w", 30)
+    assert claimed.id == running  # the cancelled one is never claimed
+    with sessions.begin() as session:
+        assert jobs.cancel(session, running).status == "cancelled"
+    assert not jobs.touch(sessions, claimed, progress=0.5)
+    assert not jobs.finish(sessions, claimed, "done")
+    with sessions() as session:
+        assert session.get(Job, running).status == "cancelled"
+
+
+def test_a_failing_job_records_its_error(sessions, tmp_path):
+    with sessions.begin() as session:
+        session.execute(delete(Job))
+        jobs.create_job(session, "train", {"dataset": "nope", "algo": "iql", "steps": 5})
+    job = jobs.claim(sessions, "w", 30)
+    settings = Settings(database_url="sqlite://", data_dir=tmp_path, worker_heartbeat_s=0.2)
+
+    def boom(ctx):
+        raise LookupError("dataset 'nope': not found")
+
+    assert run_job(sessions, settings, job, {"train": boom}) == "failed"
+    with sessions() as session:
+        stored = session.get(Job, job.id)
+        assert stored.status == "failed" and "dataset 'nope'" in stored.error and stored.finished_at
+
+
+def test_ab_assignment_is_uniform_and_seeded():
+    picks = assignment(seed=7, num_policies=3, episodes=3000)
+    counts = [int((picks == k).sum()) for k in range(3)]
+    assert all(abs(c - 1000) < 4 * (3000 * (1 / 3) * (2 / 3)) ** 0.5 for c in counts), counts
+    assert (assignment(7, 3, 3000) == picks).all()  # a re-claimed job makes the same choices
+    assert not (assignment(8, 3, 3000) == picks).all()

@@ -1,0 +1,129 @@
+"""Image runs on real ShirtGraspEnv episodes: end to end, exact resume, inference, rollouts."""
+
+from collections import deque
+
+import jax
+import numpy as np
+import pytest
+
+from vbt_core.learn import PolicyRunner, TrainConfig, load_model, read_metrics, train
+from vbt_core.learn.model import Model
+from vbt_core.learn.runner import stack
+from vbt_core.sim import ShirtGraspEnv, SimConfig
+
+from .sources import TINY_IMAGES, scripted_episodes
+
+FRAME = 32  # stored frames; the networks see TINY_IMAGES.image_size
+
+
+def image_config(algo="iql", steps=6, **kw):
+    return TrainConfig(**{"algo": algo, "steps": steps, "batch_size": 8, "net": TINY_IMAGES, "log_every": 1,
+                          "checkpoint_every": 3, **kw})
+
+
+class Stop(Exception):
+    pass
+
+
+@pytest.fixture(scope="module")
+def episodes():
+    return scripted_episodes(num=2, steps=6, size=FRAME)
+
+
+@pytest.fixture(scope="module")
+def full_run(episodes, tmp_path_factory):
+    workdir = tmp_path_factory.mktemp("full")
+    return workdir, train(image_config(), episodes, workdir)
+
+
+def test_interrupted_run_resumes_to_identical_state(episodes, full_run, tmp_path):
+    _, uninterrupted = full_run
+
+    def interrupt(step, metrics):
+        if step == 4:  # after the checkpoint at 3: step 4 is lost and redone
+            raise Stop
+
+    with pytest.raises(Stop):
+        train(image_config(), episodes, tmp_path, on_metrics=interrupt)
+    seen = []
+    resumed = train(image_config(), episodes, tmp_path, on_metrics=lambda step, m: seen.append(step))
+    assert seen == [4, 5, 6]
+    for a, b in zip(jax.tree.leaves(uninterrupted), jax.tree.leaves(resumed)):
+        assert np.array_equal(np.asarray(a), np.asarray(b))
+    assert [m["step"] for m in read_metrics(tmp_path)] == [1, 2, 3, 4, 5, 6]
+    assert all(np.isfinite(v) for m in read_metrics(tmp_path) for v in m.values())
+
+
+def test_resume_refuses_a_different_learning_config(episodes, full_run):
+    workdir, _ = full_run
+    with pytest.raises(ValueError, match="gamma"):
+        train(image_config(gamma=0.5), episodes, workdir)
+    train(image_config(log_every=2), episodes, workdir)  # steps reached: nothing to do, no error
+
+
+def test_loaded_model_evaluates_q_v_pi_on_raw_batches(episodes, full_run):
+    workdir, agent = full_run
+    model = load_model(workdir)
+    assert model.step == 6 and model.algo == "iql"
+    batch = episodes.batch(np.arange(5))
+    obs = batch["observations"]
+    assert model.q(obs, batch["actions"]).shape == (5,)
+    assert model.v(obs).shape == (5,)
+    pi = model.pi(obs)
+    assert pi["mean"].shape == (5, 3) and (np.abs(pi["mean"]) <= 0.05).all()
+    assert ((pi["gripper_prob"] >= 0) & (pi["gripper_prob"] <= 1)).all()
+    actions = model.act(obs)
+    assert actions.shape == (5, 5) and set(np.unique(actions[:, 3:])) <= {0.0, 1.0}
+    assert np.isfinite(model.log_prob(obs, batch["actions"])).all()
+    same = Model(image_config(), agent.params)
+    assert np.allclose(same.q(obs, batch["actions"]), model.q(obs, batch["actions"]), atol=1e-6)
+
+
+@pytest.mark.parametrize("algo", ["bc", "awac"])
+def test_bc_and_awac_train_on_images(algo, episodes, tmp_path):
+    config = image_config(algo, steps=2)
+    train(config, episodes, tmp_path)
+    model = load_model(tmp_path)
+    obs = episodes.batch(np.arange(3))["observations"]
+    assert model.act(obs).shape == (3, 5)
+    if algo == "bc":
+        with pytest.raises(ValueError, match="bc"):
+            model.q(obs, np.zeros((3, 5), np.float32))
+    else:
+        assert np.isfinite(model.v(obs)).all()
+
+
+def test_policy_runner_stacks_frames_like_training(full_run):
+    workdir, _ = full_run
+    env = ShirtGraspEnv(SimConfig(image_height=FRAME, image_width=FRAME, settle_steps=10))
+    try:
+        model = load_model(workdir)
+        rollout = PolicyRunner(model, env).run(seed=0, max_steps=2)
+        assert rollout.num_steps == 2 and len(rollout.observations) == 3
+        assert all(a.shape == (5,) and a[3] in (0, 1) for a in rollout.actions)
+        first = PolicyRunner(model, env).run(seed=0, max_steps=1)
+        assert np.allclose(first.actions[0], rollout.actions[0])  # the mode: deterministic
+        sampled = PolicyRunner(model, env, sample=True, seed=1).run(seed=0, max_steps=2)
+        assert 1 <= sampled.num_steps <= 2 and sampled.terminated == (sampled.actions[-1][4] == 1)
+    finally:
+        env.close()
+
+
+def test_stacking_repeats_the_first_observation_then_slides():
+    frames = [{"wrist": np.full((2, 2, 3), i, np.uint8), "gripper_closed": i % 2} for i in range(6)]
+    history = deque([frames[0]] * 4, maxlen=4)
+    assert stack(history)["wrist"][0, :, 0, 0, 0].tolist() == [0, 0, 0, 0]
+    for f in frames[1:]:
+        history.append(f)
+    batch = stack(history)
+    assert batch["wrist"].shape == (1, 4, 2, 2, 3) and batch["wrist"][0, :, 0, 0, 0].tolist() == [2, 3, 4, 5]
+    assert batch["gripper_closed"].dtype == np.float32 and batch["gripper_closed"][0].tolist() == [0, 1, 0, 1]
+
+
+def test_bad_config_names_the_field():
+    with pytest.raises(ValueError, match="algo"):
+        TrainConfig(algo="ppo")
+    with pytest.raises(ValueError, match="expectile"):
+        TrainConfig(expectile=1.5)
+    with pytest.raises(ValueError, match="net.blocks"):
+        TrainConfig.from_dict({**TrainConfig().to_dict(), "net": {**TINY_IMAGES.__dict__, "blocks": (1,)}})

@@ -1,0 +1,59 @@
+"""The learner's whole state as one pytree: what the jitted updates take and return, and
+what a checkpoint holds. Parameters are one dict, {"encoder", "actor", and "critic" and
+"value" where the algorithm learns them}, under one Adam.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import flax.struct
+import jax
+import optax
+from flax.training.train_state import TrainState
+
+from vbt_core.learn.config import TrainConfig
+from vbt_core.learn.keys import new_key, pack
+from vbt_core.learn.networks import Networks
+from vbt_core.learn.preprocess import prepare_observations
+from vbt_core.learn.source import example_observations
+
+HEADS = {"bc": ("actor",), "awac": ("actor", "critic"), "iql": ("actor", "critic", "value")}
+
+
+@flax.struct.dataclass
+class Agent:
+    state: TrainState  # params, Adam state, step
+    target_critic: dict | None  # Polyak average of params["critic"]
+    rng: jax.Array  # raw key data (keys.py)
+
+    @property
+    def params(self) -> dict:
+        return self.state.params
+
+    @property
+    def step(self) -> jax.Array:
+        return self.state.step
+
+
+@partial(jax.jit, static_argnames="config")
+def init_params(config: TrainConfig, obs: dict, key: jax.Array) -> dict:
+    """Parameters of the encoder and of the algorithm's heads (jitted: flax's eager init
+    dispatches hundreds of small ops, each compiled on its own)."""
+    nets = Networks.of(config.network)
+    obs = prepare_observations(obs, config.network.image_size)
+    keys = dict(zip(("encoder", "actor", "critic", "value"), jax.random.split(key, 4)))
+    params = {"encoder": nets.encoder.init(keys["encoder"], obs)}
+    features = nets.encoder.apply(params["encoder"], obs)
+    heads = {"actor": (features,), "critic": (features, jax.numpy.zeros((1, 5))), "value": (features,)}
+    for name in HEADS[config.algo]:
+        params[name] = getattr(nets, name).init(keys[name], *heads[name])
+    return params
+
+
+def create_agent(config: TrainConfig, spec: dict) -> Agent:
+    """Fresh parameters and Adam state for `config.algo`, shaped by the observation spec."""
+    rng, key = jax.random.split(new_key(config.seed))
+    params = init_params(config, example_observations(spec), key)
+    state = TrainState.create(apply_fn=None, params=params, tx=optax.adam(config.lr))
+    return Agent(state=state, target_critic=params.get("critic"), rng=pack(rng))

@@ -1,0 +1,45 @@
+"""AWAC (Nair et al. 2020): an actor-critic whose critic evaluates the current policy.
+
+- Q(s, a) by TD onto r + gamma * mask * min target Q(s', a'), a' ~ pi(s');
+- pi by likelihood weighted with exp(beta * (Q(s, a) - V(s))), V(s) = E_{a~pi} Q(s, a)
+  estimated from `awac_samples` draws, clipped at max_weight;
+- target Q soft-updated towards Q (learner.py).
+
+The losses are summed and stepped together. The encoder is trained by the Q loss; pi, and
+the targets, read its features through stop_gradient.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from vbt_core.learn.learner import Update
+from vbt_core.learn.losses import actor_loss, advantage_weights, critic_loss
+from vbt_core.learn.networks import Networks
+
+
+def loss(params, target_critic, batch, key, config):
+    nets = Networks.of(config.network)
+    next_key, pi_key = jax.random.split(key)
+    features = nets.encoder.apply(params["encoder"], batch["observations"])
+    fixed = jax.lax.stop_gradient(features)
+    next_features = jax.lax.stop_gradient(nets.encoder.apply(params["encoder"], batch["next_observations"]))
+    actions = batch["actions"]
+    pi = nets.actor.apply(params["actor"], fixed)
+
+    next_actions = jax.lax.stop_gradient(nets.actor.apply(params["actor"], next_features).sample(next_key))
+    next_q = nets.critic.apply(target_critic, next_features, next_actions).min(0)
+    td_target = batch["rewards"] + config.gamma * batch["masks"] * next_q
+    q_loss, q_info = critic_loss(nets, params["critic"], features, actions, td_target)
+
+    # Q at the data's action and at `awac_samples` draws from pi: (1 + N, B).
+    pi_actions = jax.lax.stop_gradient(pi.sample(pi_key, config.awac_samples))
+    q = nets.critic.apply(params["critic"], fixed, jnp.concatenate([actions[None], pi_actions])).min(0)
+    advantages = q[0] - q[1:].mean(0)
+    weights = advantage_weights(advantages, config.beta, config.max_weight)
+    pi_loss, pi_info = actor_loss(nets, params["actor"], fixed, actions, weights)
+    return q_loss + pi_loss, {**q_info, **pi_info, "v": q[1:].mean(), "advantage": advantages.mean()}
+
+
+update = Update(loss)
