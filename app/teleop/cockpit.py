@@ -38,6 +38,8 @@ class Cockpit:
         self._list_resumable = list_resumable
         self.session: TeleopSession | None = None
         self.user: User | None = None
+        self._values_plot = None
+        self._values_md = None
         # One thread owns this tab's simulator: its GL context can be current on one thread only,
         # and operator actions apply one at a time, in order.
         self._thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix=f"cockpit-{client.client_id}")
@@ -157,6 +159,23 @@ class Cockpit:
         self.guide_md.content = guide_markdown(view)
         self.scene.show(self.session.env)
         self.scene.place_gizmo(view.ee_pos)
+        if view.extra.get("values"):
+            self._show_values(view.extra["values"])
+
+    def _show_values(self, values: dict) -> None:
+        """The saved episode under the newest checkpoint: Q and V per step, key events listed."""
+        steps = np.arange(len(values["q"]), dtype=np.float64)
+        data = (steps, np.asarray(values["q"]), np.asarray(values["v"]))
+        events = ", ".join(f"{e['kind']} @ {e['step']}" for e in values["key_events"]) or "none"
+        caption = f"**Values of this episode** ({values['checkpoint']}). Key events: {events}."
+        if self._values_plot is None:
+            self._values_md = self.client.gui.add_markdown(caption, order=0.5)
+            self._values_plot = self.client.gui.add_uplot(
+                data, ({"label": "step"}, {"label": "Q(s,a)", "stroke": "#1f4dbf"},
+                       {"label": "V(s)", "stroke": "#d9822b"}), aspect=2.0, order=0.6)
+        else:
+            self._values_md.content = caption
+            self._values_plot.data = data
 
     def close(self) -> None:
         if self.session is not None:

@@ -12,9 +12,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
+from app.db.models import Checkpoint
 from app.db.recorder import EpisodeRecorder
+from app.values import episode_values
 from vbt_core.protocols import Guide, Protocol, make_protocol
 from vbt_core.sim import Action, EnvState, ShirtGraspEnv, SimConfig
 
@@ -43,6 +46,7 @@ class TeleopSession:
     def __init__(self, sessions: sessionmaker[Session], operator: str, config: SimConfig | None = None):
         self.operator = operator
         self.env = ShirtGraspEnv(config or SimConfig())
+        self._sessions = sessions
         self.recorder = EpisodeRecorder(sessions)
         self.protocol: Protocol | None = None
         self.seed = 0
@@ -156,7 +160,21 @@ class TeleopSession:
                              lift_fraction=float(self._info["lift_fraction"]), operator_success=bool(claimed))
         verdict = "conforms" if conforms else "does NOT conform"
         self._message = f"Episode {episode_id} saved: it {verdict}. Press New scene for the next one."
-        return self.view(ended=True, conforms=conforms)
+        view = self.view(ended=True, conforms=conforms)
+        view.extra["values"] = self.value_feedback(episode_id)
+        return view
+
+    def value_feedback(self, episode_id: int) -> dict | None:
+        """Q and V of the newest checkpoint over the episode just saved (None before any
+        training): the operator sees at once whether the value function noticed the miss."""
+        with self._sessions() as session:
+            checkpoint = session.scalar(select(Checkpoint).order_by(Checkpoint.id.desc()).limit(1))
+            if checkpoint is None:
+                return None
+            values = episode_values(session, checkpoint, episode_id)
+            values["checkpoint"] = f"{checkpoint.algo} on {checkpoint.dataset} v{checkpoint.dataset_version}, " \
+                                   f"step {checkpoint.step}"
+            return values
 
     def view(self, ended: bool = False, conforms: bool | None = None) -> View:
         return View(

@@ -80,3 +80,38 @@ def test_two_sessions_have_separate_simulators(sessions):
     assert not np.allclose(a.view().ee_pos, b.view().ee_pos)
     a.close()
     b.close()
+
+
+def test_a_saved_episode_shows_the_newest_checkpoints_values(sessions, tmp_path):
+    from app.collect import collect_scripted
+    from app.db.datasets import create_dataset
+    from app.db.models import Checkpoint
+    from app.training import train_on_dataset
+    from vbt_core.learn import NetConfig, TrainConfig
+    from vbt_core.sim import ShirtGraspEnv
+
+    env = ShirtGraspEnv(CONFIG)
+    list(collect_scripted(sessions, env, "vbt", range(2)))
+    env.close()
+    with sessions.begin() as s:
+        create_dataset(s, "d", {"vbt": 1.0}, steps=60)
+    tiny = NetConfig(image_size=16, channels=(4,), blocks=(0,), feature_dim=8, hidden_dims=(16,))
+    config = TrainConfig(algo="iql", steps=4, batch_size=8, net=tiny, log_every=4, checkpoint_every=4)
+
+    session = TeleopSession(sessions, "carol", CONFIG)
+    session.new_scene(9)
+    session.start("vbt")
+    session.act(dz=-0.05)
+    assert session.terminate().extra.get("values") is None, "no checkpoint yet: nothing to show"
+
+    run = train_on_dataset(sessions, tmp_path, "d", config)
+    with sessions.begin() as s:
+        s.add(Checkpoint(dataset="d", dataset_version=1, algo="iql", preset="small", step=4, path=str(run)))
+    session.new_scene(9)
+    episode_id = session.start("vbt").episode_id
+    for _ in range(3):
+        session.act(dz=-0.05)
+    values = session.terminate().extra["values"]
+    assert values["episode_id"] == episode_id and len(values["q"]) == len(values["v"]) == 4
+    assert all(np.isfinite(values["q"])) and "iql on d v1" in values["checkpoint"]
+    session.close()
