@@ -1,8 +1,7 @@
 // The labeler's queue: one episode's final frames at a time; Y / N vote, S skips, L shows the
 // last few frames, R brings skipped episodes back. Nothing here says how an episode was made
 // or what anyone else voted: the API does not send it.
-import { api } from "./api.js";
-import { $, image, login, setImage } from "./label-common.js";
+import { $, api, image, login, setImage } from "./api.js";
 
 let current = null; // {episode_id, final, recent}
 let skipped = [];

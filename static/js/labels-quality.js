@@ -1,7 +1,6 @@
 // The researcher's view of label quality: Fleiss' kappa, agreement with the simulator's
 // ground truth, per-labeler agreement, and every episode decided 2-1.
-import { api, row } from "./api.js";
-import { $, image, login } from "./label-common.js";
+import { $, api, image, login, row } from "./api.js";
 
 const share = (value) => (value === null ? "n/a" : `${(100 * value).toFixed(1)}%`);
 const verdict = (success) => (success === null ? "n/a" : success ? "success" : "failure");

@@ -1,11 +1,6 @@
-import { api, row, setToken, token } from "./api.js";
+import { $, api, login, row, setToken } from "./api.js";
 
-const $ = (id) => document.getElementById(id);
-
-async function showHome() {
-  const me = await api("/users/me");
-  $("whoami").textContent = `${me.name} (${me.role})`;
-  $("login").hidden = true;
+async function showHome(me) {
   $("home").hidden = false;
   const config = await api("/config");
   $("cockpit-link").href = config.cockpit_url;
@@ -30,18 +25,6 @@ async function showEpisodes() {
   ])));
 }
 
-$("login-form").addEventListener("submit", async (event) => {
-  event.preventDefault();
-  setToken($("token").value.trim());
-  try {
-    await showHome();
-    $("login-error").textContent = "";
-  } catch (error) {
-    setToken(null);
-    $("login-error").textContent = `Login failed: ${error.message}`;
-  }
-});
-
 $("add-user").addEventListener("submit", async (event) => {
   event.preventDefault();
   try {
@@ -58,4 +41,4 @@ $("add-user").addEventListener("submit", async (event) => {
 
 $("logout").addEventListener("click", () => { setToken(null); location.reload(); });
 
-if (token()) showHome().catch(() => setToken(null));
+login(showHome);

@@ -1,8 +1,7 @@
 // The research page: start training and watch its losses, Q/V over an episode with its key
 // events and both cameras at the hovered step, key-step averages, train vs held-out Q
 // histograms, and blinded A/B evaluations. Every number comes from a GET endpoint.
-import { api, row } from "./api.js";
-import { $, image, login, setImage } from "./label-common.js";
+import { $, api, image, login, row, setImage } from "./api.js";
 import uPlot from "/vendor/uplot/uPlot.esm.js";
 
 const COLORS = ["#c0392b", "#2471a3", "#229954", "#7d3c98", "#d68910", "#17a589"];

@@ -1,0 +1,28 @@
+"""The lab lead's first hour on the landing page: log in, add users, see the episodes."""
+
+
+def test_lab_lead_logs_in_adds_users_and_sees_episodes(browser, live_server):
+    result = live_server.vbt("collect", "--protocol", "vbt", "--episodes", "1", "--image-size", "32")
+    assert result.returncode == 0, result.stderr
+    page = browser.new_page()
+    page.goto(live_server.api + "/")
+    page.fill("#token", "wrong")
+    page.get_by_role("button", name="Log in").click()
+    page.get_by_text("Login failed").wait_for()
+    page.fill("#token", live_server.admin_token)
+    page.get_by_role("button", name="Log in").click()
+    page.get_by_text("admin (admin)").wait_for()
+    tokens = {}
+    for name, role in [("ada", "operator"), ("lab1", "labeler"), ("lab2", "labeler"), ("lab3", "labeler"),
+                       ("rae", "researcher")]:
+        page.fill("#new-name", name)
+        page.select_option("#new-role", role)
+        page.click("text=Add user")
+        page.get_by_text(f"Token for {name}").wait_for()
+        tokens[name] = page.inner_text("#new-token").rsplit(" ", 1)[-1]
+    assert live_server.request("GET", "/api/users/me", tokens["lab2"])[1]["role"] == "labeler"
+    assert page.locator("#user-rows tr").count() == 7  # admin, "scripted" (collect) and these five
+    assert "missed_grasp@" in page.inner_text("#episode-rows")
+    page.reload()  # the token is remembered
+    page.get_by_text("admin (admin)").wait_for()
+    page.close()
