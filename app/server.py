@@ -42,7 +42,8 @@ def start_worker(settings: Settings) -> subprocess.Popen:
     """`vbt worker` on the same database and data folder (it inherits the environment)."""
     return subprocess.Popen([sys.executable, "-m", "app.cli", "worker"],
                             env={**os.environ, "VBT_DATABASE_URL": settings.database_url,
-                                 "VBT_DATA_DIR": str(settings.data_dir)})
+                                 "VBT_DATA_DIR": str(settings.data_dir),
+                                 "VBT_WORKER_PARENT_PID": str(os.getpid())})
 
 
 def stop_worker(worker: subprocess.Popen) -> None:

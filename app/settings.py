@@ -24,6 +24,8 @@ class Settings(BaseSettings):
     worker_heartbeat_s: float = 5.0
     worker_timeout_s: float = 30.0
     worker_poll_s: float = 1.0
+    # Set by `vbt serve` for the worker it starts: the worker stops when serve is gone.
+    worker_parent_pid: int | None = None
 
 
 def get_settings() -> Settings:

@@ -4,6 +4,7 @@ job is no longer this claim's (cancelled, or re-claimed after a stall), so it st
 
 from __future__ import annotations
 
+import os
 import signal
 import threading
 import time
@@ -48,8 +49,16 @@ def handlers() -> dict[str, Handler]:
     return {"train": run_training, "evaluate": run_evaluation}
 
 
+def _orphaned(settings: Settings) -> bool:
+    """A worker started by `vbt serve` outlives it only by mistake (serve was killed -9)."""
+    return settings.worker_parent_pid is not None and os.getppid() != settings.worker_parent_pid
+
+
 def _beat(ctx: JobContext, stop: threading.Event) -> None:
     while not stop.wait(ctx.settings.worker_heartbeat_s):
+        if _orphaned(ctx.settings):
+            os.kill(os.getpid(), signal.SIGTERM)  # hands the job back, as a normal stop does
+            return
         if not touch(ctx.sessions, ctx.job):
             ctx.lost.set()
             return
@@ -94,7 +103,7 @@ def work(sessions: sessionmaker[Session], settings: Settings, once: bool = False
     while True:
         job = claim(sessions, tag, settings.worker_timeout_s)
         if job is None:
-            if once:
+            if once or _orphaned(settings):
                 return ran
             time.sleep(settings.worker_poll_s)
             continue
