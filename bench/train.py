@@ -1,15 +1,16 @@
 """Grad steps per second of BC, AWAC and IQL at a preset, on synthetic batches; prints one JSON.
 
-    python bench/train.py [--preset small] [--batch-size 64] [--seconds 6]
+    python bench/train.py [--preset small] [--batch-size 64] [--seconds 4]
 
 Per algorithm: `grad_steps_per_s` runs the update back to back as the training loop does
 (dispatched without waiting, so the next batch's augmentation overlaps this step's
 gradient), on a batch already on the device; it is the best of several windows, the figure
 closest to an idle machine, with the median beside it. `with_sampling` is the rate `train`
-logs on an in-memory numpy source of 96x96 frames (sampling prefetched, as in training). FLOPs per step are XLA's cost analysis
-of the compiled stages; the peak is cores x clock x 32 fp32 FLOP/cycle (AVX2: two FMA units
-of 8 lanes), and twice that where the CPU has AVX-512. Other processes on the machine slow
-every figure: `load_average` says how busy it was.
+logs on an in-memory numpy source of 96x96 frames (sampling prefetched, as in training).
+FLOPs per step are XLA's cost analysis of the compiled stages; the peak is cores x clock x
+32 fp32 FLOP/cycle (AVX2: two FMA units of 8 lanes), and twice that where the CPU has
+AVX-512. Other processes on the machine slow every figure: `load_average_*` says how busy
+it was. `iql_no_augmentation` shows what the augmentations cost.
 """
 
 from __future__ import annotations
@@ -121,7 +122,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", default="small")
     parser.add_argument("--batch-size", type=int, default=64)
-    parser.add_argument("--seconds", type=float, default=6.0)
+    parser.add_argument("--seconds", type=float, default=4.0)
     parser.add_argument("--algos", default=",".join(ALGOS))
     args = parser.parse_args()
     source, peak = RandomSource(), peak_gflops()

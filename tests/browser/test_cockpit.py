@@ -6,11 +6,29 @@ import time
 import pytest
 
 
-def open_cockpit(browser, live_server, token):
-    page = browser.new_page(viewport={"width": 1400, "height": 900})
+@pytest.fixture
+def pages(browser):
+    """New pages for one test, all closed after it, pass or fail: a page left open keeps
+    rendering the 3D view (software WebGL) and slows every test after it."""
+    opened = []
+
+    def new_page():
+        page = browser.new_page(viewport={"width": 1100, "height": 750})
+        page.set_default_timeout(90_000)
+        opened.append(page)
+        return page
+
+    yield new_page
+    for page in opened:
+        if not page.is_closed():
+            page.close()
+
+
+def open_cockpit(new_page, live_server, token):
+    page = new_page()
     page.goto(live_server.cockpit)
     token_box = page.locator("xpath=//*[normalize-space(text())='Token']/following::input[1]")
-    token_box.wait_for(timeout=60_000)
+    token_box.wait_for()
     token_box.fill(token)
     page.wait_for_timeout(300)
     page.get_by_role("button", name="Log in").click()
@@ -23,7 +41,7 @@ def rows(live_server, sql, *args):
         return db.execute(sql, args).fetchall()
 
 
-def wait_for(predicate, timeout=30.0):
+def wait_for(predicate, timeout=90.0):
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         result = predicate()
@@ -41,10 +59,10 @@ def press(page, live_server, episode_id, key, times=1):
         wait_for(lambda: rows(live_server, "SELECT num_steps FROM episodes WHERE id = ?", episode_id)[0][0] > before)
 
 
-def test_vbt_episode_by_keyboard_lands_in_the_store(browser, live_server):
+def test_vbt_episode_by_keyboard_lands_in_the_store(pages, live_server):
     token = live_server.add_user("op-browser", "operator")
-    page = open_cockpit(browser, live_server, token)
-    page.get_by_text("Logged in as").wait_for(timeout=60_000)
+    page = open_cockpit(pages, live_server, token)
+    page.get_by_text("Logged in as").wait_for()
     page.get_by_role("button", name="Start").click()
     episode_id = wait_for(lambda: rows(live_server, "SELECT e.id FROM episodes e JOIN users u ON u.id = e.operator_id "
                                                     "WHERE u.name = 'op-browser' AND e.status = 'recording'"))[0][0]
@@ -72,13 +90,13 @@ def test_vbt_episode_by_keyboard_lands_in_the_store(browser, live_server):
     page.close()
 
 
-def test_two_browsers_get_separate_simulators_and_a_closed_tab_leaves_it_incomplete(browser, live_server):
+def test_two_browsers_get_separate_simulators_and_a_closed_tab_leaves_it_incomplete(pages, live_server):
     token_a = live_server.add_user("op-a2", "operator")
     token_b = live_server.add_user("op-b2", "operator")
-    page_a = open_cockpit(browser, live_server, token_a)
-    page_b = open_cockpit(browser, live_server, token_b)
+    page_a = open_cockpit(pages, live_server, token_a)
+    page_b = open_cockpit(pages, live_server, token_b)
     for page in (page_a, page_b):
-        page.get_by_text("Logged in as").wait_for(timeout=60_000)
+        page.get_by_text("Logged in as").wait_for()
         page.get_by_role("button", name="Start").click()
     ids = wait_for(lambda: [r[0] for r in rows(live_server, "SELECT id FROM episodes WHERE status = 'recording'")]
                    if len(rows(live_server, "SELECT id FROM episodes WHERE status = 'recording'")) == 2 else None)
@@ -96,7 +114,6 @@ def test_two_browsers_get_separate_simulators_and_a_closed_tab_leaves_it_incompl
 
 
 @pytest.mark.parametrize("role", ["labeler", "researcher"])
-def test_other_roles_cannot_operate(browser, live_server, role):
-    page = open_cockpit(browser, live_server, live_server.add_user(f"not-op-{role}", role))
-    page.get_by_text("cannot operate the robot").wait_for(timeout=60_000)
-    page.close()
+def test_other_roles_cannot_operate(pages, live_server, role):
+    page = open_cockpit(pages, live_server, live_server.add_user(f"not-op-{role}", role))
+    page.get_by_text("cannot operate the robot").wait_for()

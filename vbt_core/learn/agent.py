@@ -54,6 +54,6 @@ def init_params(config: TrainConfig, obs: dict, key: jax.Array) -> dict:
 def create_agent(config: TrainConfig, spec: dict) -> Agent:
     """Fresh parameters and Adam state for `config.algo`, shaped by the observation spec."""
     rng, key = jax.random.split(new_key(config.seed))
-    params = init_params(config, example_observations(spec), key)
+    params = init_params(config.learning_part(), example_observations(spec), key)
     state = TrainState.create(apply_fn=None, params=params, tx=optax.adam(config.lr))
     return Agent(state=state, target_critic=params.get("critic"), rng=pack(rng))

@@ -6,7 +6,7 @@ brightness, sharpness, colour, contrast, artificial shadows, rotation and croppi
 does brightness and contrast. Its HSV saturation and hue (5x), affine rotation (200x) and
 blur (30x) cost too much under vmap on a CPU, so those are written here: a 3x3 colour
 matrix, one gather-based warp for rotation and crop (matching pix.rotate; tests check it),
-shifted sums. The shadow is a soft-edged dark half-plane.
+PIL's smoothing filter as window sums. The shadow is a soft-edged dark half-plane.
 
 Frames are prepared frames: float (B, H, W, T, 3) in [0, 1] (preprocess.py).
 Each augmentation can be turned off (strength 0 in AugmentConfig).
@@ -31,9 +31,8 @@ def augment(key: jax.Array, obs: dict[str, jax.Array], config: AugmentConfig) ->
     """Augment every frames entry (ndim 5) of the flat dict `obs`; vectors pass through.
     Every sample of every entry gets its own draws.
 
-    Two jitted stages, geometry then pixels, each one random op for all draws, all entries
-    at once (independent entries then run side by side on the CPU's threads). Keep them
-    separate jits (do not jit `augment` as a whole): XLA's CPU compiler drops optimization
+    Two jitted stages, geometry then pixels, each with one random op for all draws and all
+    entries. Keep them separate jits (do not jit `augment` as a whole): XLA's CPU compiler drops optimization
     barriers and fuses gathers into every consumer, so in one program the blur's reads
     each redid the four-corner gather (and the resize before it): 5-15x slower.
     """

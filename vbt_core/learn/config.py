@@ -23,11 +23,13 @@ class NetConfig:
 
     image_size: int = 32  # square side the stored frames are resized to
     channels: tuple[int, ...] = (16, 32, 32)  # one stride-2 conv per stage
-    blocks: tuple[int, ...] = (0, 0, 1)  # residual blocks per stage, after its stride-2 conv
+    blocks: tuple[int, ...] = (0, 0, 1)  # residual blocks after each stage's conv; an int: all stages
     feature_dim: int = 64  # per-camera features after the projection
     hidden_dims: tuple[int, ...] = (256, 256)
 
     def __post_init__(self) -> None:
+        if isinstance(self.blocks, int):
+            object.__setattr__(self, "blocks", (self.blocks,) * len(self.channels))
         if not 8 <= self.image_size <= 512:
             raise ValueError(f"net.image_size: allowed 8..512, got {self.image_size}")
         if not self.channels or min(self.channels) < 1:
@@ -41,7 +43,8 @@ class NetConfig:
 
 
 PRESETS = {
-    # Measured on the 2-core CPU (bench/train.py): sized for >= 20 IQL steps/s at batch 64.
+    # Sized with bench/train.py on the 2-core CPU (README.md): 32 = 96 / 3, an exact area
+    # resize; 48x48 halved the IQL rate, a residual block costs little only at the last stage.
     "small": NetConfig(),
     # The paper gives no sizes: ResNet-18 widths and depth at the stored 96x96, for a GPU.
     "paper": NetConfig(image_size=96, channels=(64, 128, 256, 512), blocks=(2, 2, 2, 2), feature_dim=256),

@@ -3,10 +3,14 @@ any stored size, ee_pos, gripper_closed), actions in env units (metres, 0/1).
 
     model = load_model("runs/iql-0")          # latest checkpoint
     model.q(obs, actions), model.v(obs), model.pi(obs), model.act(obs)
+
+The functions are jitted once per config (static), so models of one config, e.g. the
+checkpoints of one run, share their compiled code.
 """
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 
 import jax
@@ -21,34 +25,53 @@ from vbt_core.learn.preprocess import MAX_DELTA, denormalise_actions, normalise_
 
 V_SAMPLES = 16  # draws from pi for AWAC's V = E_pi Q
 
+inference = partial(jax.jit, static_argnames="config")
+
+
+def _features(params, obs, config):
+    return Networks.of(config.network).encoder.apply(params["encoder"], prepare_observations(obs, config.network.image_size))
+
+
+def _pi(params, obs, config):
+    return Networks.of(config.network).actor.apply(params["actor"], _features(params, obs, config))
+
+
+@inference
+def _q(params, obs, actions, config):
+    nets = Networks.of(config.network)
+    return nets.critic.apply(params["critic"], _features(params, obs, config), normalise_actions(actions)).min(0)
+
+
+@inference
+def _v(params, obs, config):
+    nets, features = Networks.of(config.network), _features(params, obs, config)
+    if "value" in params:
+        return nets.value.apply(params["value"], features)
+    draws = nets.actor.apply(params["actor"], features).sample(new_key(0), V_SAMPLES)
+    return nets.critic.apply(params["critic"], features, draws).min(0).mean(0)
+
+
+@inference
+def _policy(params, obs, config):
+    dist = _pi(params, obs, config)
+    return dist.mean, dist.log_std, dist.flag_probs
+
+
+@inference
+def _log_prob(params, obs, actions, config):
+    return _pi(params, obs, config).log_prob(normalise_actions(actions))
+
+
+@inference
+def _act(params, obs, key, config):
+    dist = _pi(params, obs, config)
+    return denormalise_actions(dist.mode() if key is None else dist.sample(key))
+
 
 class Model:
     def __init__(self, config: TrainConfig, params: dict, step: int = 0):
         self.config, self.params, self.step = config, params, step
-        nets, size = Networks.of(config.network), config.network.image_size
-
-        def features(p, obs):
-            return nets.encoder.apply(p["encoder"], prepare_observations(obs, size))
-
-        def q(p, obs, actions):
-            return nets.critic.apply(p["critic"], features(p, obs), normalise_actions(actions)).min(0)
-
-        def v(p, obs):
-            f = features(p, obs)
-            if "value" in p:
-                return nets.value.apply(p["value"], f)
-            draws = nets.actor.apply(p["actor"], f).sample(new_key(0), V_SAMPLES)
-            return nets.critic.apply(p["critic"], f, draws).min(0).mean(0)
-
-        def pi(p, obs):
-            return nets.actor.apply(p["actor"], features(p, obs))
-
-        def act(p, obs, key):
-            dist = pi(p, obs)
-            return denormalise_actions(dist.mode() if key is None else dist.sample(key))
-
-        self._q, self._v, self._pi, self._act = (jax.jit(f) for f in (q, v, pi, act))
-        self._log_prob = jax.jit(lambda p, obs, a: pi(p, obs).log_prob(normalise_actions(a)))
+        self._static = config.learning_part()  # runs of different lengths share compiled code
 
     @property
     def algo(self) -> str:
@@ -61,27 +84,26 @@ class Model:
     def q(self, obs: dict, actions: np.ndarray) -> np.ndarray:
         """min of the twin Q(s, a), (B,)."""
         self._needs("critic", "q")
-        return np.asarray(self._q(self.params, obs, actions))
+        return np.asarray(_q(self.params, obs, actions, self._static))
 
     def v(self, obs: dict) -> np.ndarray:
         """V(s), (B,): IQL's value network; for AWAC, E_pi Q from V_SAMPLES draws."""
         self._needs("critic", "v")
-        return np.asarray(self._v(self.params, obs))
+        return np.asarray(_v(self.params, obs, self._static))
 
     def pi(self, obs: dict) -> dict[str, np.ndarray]:
         """The policy in env units: mean and std of dx, dy, dz (metres), P(gripper closed), P(terminate)."""
-        dist = self._pi(self.params, obs)
-        probs = np.asarray(dist.flag_probs)
-        return {"mean": np.asarray(dist.mean) * MAX_DELTA, "std": np.exp(np.asarray(dist.log_std)) * MAX_DELTA,
+        mean, log_std, probs = (np.asarray(x) for x in _policy(self.params, obs, self._static))
+        return {"mean": mean * MAX_DELTA, "std": np.exp(log_std) * MAX_DELTA,
                 "gripper_prob": probs[..., 0], "terminate_prob": probs[..., 1]}
 
     def log_prob(self, obs: dict, actions: np.ndarray) -> np.ndarray:
         """log pi(a|s) of env-unit actions (B, 5), in the normalised action space."""
-        return np.asarray(self._log_prob(self.params, obs, actions))
+        return np.asarray(_log_prob(self.params, obs, actions, self._static))
 
     def act(self, obs: dict, key: jax.Array | None = None) -> np.ndarray:
         """(B, 5) actions: the mode of pi, or a draw when a key (keys.new_key) is given."""
-        return np.asarray(self._act(self.params, obs, key))
+        return np.asarray(_act(self.params, obs, key, self._static))
 
 
 def load_model(workdir: str | Path, step: int | None = None) -> Model:
@@ -92,4 +114,3 @@ def load_model(workdir: str | Path, step: int | None = None) -> Model:
     finally:
         checkpoints.close()
     return Model(TrainConfig.from_dict(meta["config"]), jax.device_get(agent.params), meta["step"])
-

@@ -5,6 +5,8 @@ A batch is {"observations": obs, "actions": (B, 5), "rewards": (B,), "masks": (B
 every other array is a float vector per sample (ee_pos (B, T, 3), gripper_closed (B, T), or
 a `state` (B, D) in tests). Actions are dx, dy, dz in metres within +-0.05, then gripper and
 terminate as 0/1. `masks` is 0 where the episode terminated at that transition.
+
+`train` calls `sample` from one background thread (prefetch.py), never two at once.
 """
 
 from __future__ import annotations

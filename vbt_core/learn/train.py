@@ -52,14 +52,14 @@ def train(config: TrainConfig, source: DataSource, workdir: str | Path, *,
         spec = observation_spec(probe["observations"])
         agent = create_agent(config, spec)
     log = MetricsLog(workdir / "metrics.jsonl", up_to=start)
-    update = UPDATES[config.algo]
+    update, static = UPDATES[config.algo], config.learning_part()  # runs of any length share compiles
     bar = tqdm(total=config.steps, initial=start, disable=not progress, desc=config.algo, unit="step")
     clock, last, in_flight = time.perf_counter(), start, deque()
     batches = Prefetch(source, config.batch_size, rng, count=max(0, config.steps - start))
     try:
         for step in range(start + 1, config.steps + 1):
             batch, sampler = batches.next()
-            agent, metrics = update(agent, batch, config=config)
+            agent, metrics = update(agent, batch, config=static)
             # Dispatch runs ahead of the device; two steps in flight let the next batch's
             # augmentation overlap this gradient, more would only pile batches up in memory.
             in_flight.append(metrics)

@@ -110,7 +110,7 @@ def _shirt_xml(spec: SceneSpec, config: SimConfig) -> str:
               pos="{x} {y} {TABLE_Z + SHIRT_RADIUS + 0.001}" euler="0 0 {spec.shirt_yaw}"
               point="{_floats(vertices)}" element="{_floats(triangles.astype(int))}">
       <edge equality="true" solref="0.01 1"/>
-      <contact condim="4" friction="1.2 0.01 0.001" selfcollide="auto"
+      <contact condim="4" friction="1.2 0.01 0.001" selfcollide="none"
                solref="0.004 1" solimp="0.95 0.99 0.001"/>
     </flexcomp>"""
 

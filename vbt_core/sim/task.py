@@ -17,8 +17,10 @@ def fold_offsets(rest: np.ndarray, fold: Fold, spacing: float, layer_gap: float)
 
     The crease runs along a row or column of the mesh grid and the vertices beyond it are
     reflected across it. Reflecting a grid across one of its own lines maps every edge to an
-    edge of the same length, so the inextensible cloth takes the fold as it is; the folded
-    layer is laid `layer_gap` above the other and self-collision keeps it there.
+    edge of the same length, so the inextensible cloth takes the fold as it is. The folded
+    layer starts `layer_gap` above the other; the cloth does not collide with itself (that
+    cost 2.5x the physics time), so while settling it comes to rest on the table beside, and
+    through, the layer below: a flat fold the cameras see as a changed outline.
     """
     offsets = np.zeros_like(rest)
     if fold.kind == "none":

@@ -6,7 +6,7 @@ import jax
 import numpy as np
 import pytest
 
-from vbt_core.learn import PolicyRunner, TrainConfig, load_model, read_metrics, train
+from vbt_core.learn import NetConfig, PolicyRunner, TrainConfig, load_model, read_metrics, train
 from vbt_core.learn.model import Model
 from vbt_core.learn.runner import stack
 from vbt_core.sim import ShirtGraspEnv, SimConfig
@@ -125,5 +125,6 @@ def test_bad_config_names_the_field():
         TrainConfig(algo="ppo")
     with pytest.raises(ValueError, match="expectile"):
         TrainConfig(expectile=1.5)
+    assert NetConfig(channels=(8, 8), blocks=2).blocks == (2, 2)
     with pytest.raises(ValueError, match="net.blocks"):
         TrainConfig.from_dict({**TrainConfig().to_dict(), "net": {**TINY_IMAGES.__dict__, "blocks": (1,)}})
