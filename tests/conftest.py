@@ -53,6 +53,14 @@ class LiveServer:
         assert status == 201, body
         return body["token"]
 
+    def stop(self) -> None:
+        """SIGTERM (serve stops its worker and cockpit), then SIGKILL if it hangs."""
+        self.process.terminate()
+        try:
+            self.process.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+
     def vbt(self, *args: str) -> subprocess.CompletedProcess:
         """Run the `vbt` command line against this server's database."""
         return subprocess.run([sys.executable, "-m", "app.cli", *args], cwd=self.data_dir.parent, env=server_env(self),
@@ -96,11 +104,7 @@ def start_server(root: Path, *extra: str) -> LiveServer:
 def live_server(tmp_path_factory):
     server = start_server(tmp_path_factory.mktemp("serve"))
     yield server
-    server.process.terminate()
-    try:
-        server.process.wait(timeout=20)
-    except subprocess.TimeoutExpired:
-        server.process.kill()
+    server.stop()
 
 
 @pytest.fixture(scope="module")

@@ -37,9 +37,18 @@ export function setImage(img, objectUrl) {
   img.src = objectUrl;
 }
 
-// Show #login until a token works, then call start(me) with the logged-in user; what start
-// throws goes to #status (a role without access stays logged in).
+// Fill #login with the token form and show it until a token works, then call start(me) with
+// the logged-in user; what start throws goes to #status (a role without access stays logged in).
+const LOGIN_FORM = `
+  <h2>Log in</h2>
+  <form id="login-form">
+    <input id="token" type="password" placeholder="token" autocomplete="off" size="40">
+    <button type="submit">Log in</button>
+  </form>
+  <p id="login-error" class="error"></p>`;
+
 export function login(start) {
+  $("login").insertAdjacentHTML("afterbegin", LOGIN_FORM);
   const begin = async () => {
     const me = await api("/users/me");
     $("whoami").textContent = `${me.name} (${me.role})`;

@@ -4,7 +4,6 @@ runs the job: start a small training from the page, watch it finish, open the va
 from __future__ import annotations
 
 import json
-import subprocess
 
 import pytest
 
@@ -18,11 +17,7 @@ def server(tmp_path_factory):
     seed_store(root / "vbt-data")
     live = start_server(root)  # with its default worker
     yield live
-    live.process.terminate()
-    try:
-        live.process.wait(timeout=30)
-    except subprocess.TimeoutExpired:
-        live.process.kill()
+    live.stop()
 
 
 def test_train_from_the_page_then_inspect_values(browser, server):

@@ -23,8 +23,7 @@ def server(tmp_path_factory):
     live = start_server(root, "--no-worker")
     live.researcher = live.add_user("rita", "researcher")
     yield live
-    live.process.terminate()
-    live.process.wait(timeout=30)
+    live.stop()
 
 
 def start_worker(server, *args: str) -> subprocess.Popen:
