@@ -19,7 +19,7 @@ from vbt_core.sim import ShirtGraspEnv, SimConfig
 def grasp_actions(env: ShirtGraspEnv) -> list[dict]:
     """Approach the shirt's centre, descend, close, lift: 30 steps with contacts."""
     centre = env.privileged()["shirt_vertices"].mean(axis=0)
-    start = env.privileged()["target"]
+    start = env.target
     plan, gripper = [], 0
     waypoints = [(centre + [0, 0, 0.1], 0), (centre + [0, 0, -0.1], 0), (None, 1), (None, 1),
                  (centre + [0, 0, 0.4], 1)]

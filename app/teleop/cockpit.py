@@ -112,7 +112,7 @@ class Cockpit:
         def walk(session: TeleopSession) -> View:
             view = session.view()
             for _ in range(session.env.config.max_steps):
-                offset = goal - session.env.privileged()["target"]
+                offset = goal - session.env.target
                 if np.abs(offset).max() < 0.003 or session.env.done:
                     break
                 step = float(self.step_size.value)

@@ -40,7 +40,7 @@ class SceneView:
                 "/shirt", vertices=env.physics.shirt_vertices().astype(np.float32), faces=faces,
                 color=SHIRT_COLOR, side="double", cast_shadow=False)
             self.gizmo = self.client.scene.add_transform_controls(
-                "/target", scale=0.12, position=env.privileged()["target"], disable_rotations=True)
+                "/target", scale=0.12, position=env.target, disable_rotations=True)
             self.gizmo.on_update(self._released)
             self._model = model
             self.client.camera.position = CAMERA_POSITION

@@ -39,7 +39,7 @@ class ScriptedOperator:
             if self.rng.random() < self.pause_probability:
                 yield Action(gripper=self.gripper)
                 continue
-            offset = goal - env.privileged()["target"]
+            offset = goal - env.target
             distance = np.linalg.norm(offset)
             if distance < 0.004:
                 return
@@ -128,7 +128,7 @@ class ScriptedOperator:
                 vertices = env.privileged()["shirt_vertices"]
                 edge = vertices[self.rng.integers(len(vertices))]
                 yield from self.pinch(env, edge, lift=self.rng.uniform(0.0, 0.2))
-                yield from self.move(env, env.privileged()["target"] + np.r_[self.rng.uniform(-0.12, 0.12, 2), 0])
+                yield from self.move(env, env.target + np.r_[self.rng.uniform(-0.12, 0.12, 2), 0])
                 yield from self.set_gripper(0)
             if self.rng.random() < 0.15:
                 yield from self.terminate()
@@ -142,7 +142,7 @@ class ScriptedOperator:
         yield from self.move(env, start + [0, 0, HOVER])
         yield from self.move(env, start)
         yield from self.move(env, start + np.r_[direction * self.rng.uniform(0.15, 0.25), 0])
-        yield from self.move(env, env.privileged()["target"] + [0, 0, HOVER])
+        yield from self.move(env, env.target + [0, 0, HOVER])
         yield from self.set_gripper(0, wait=0)
 
     def actions(self, protocol: str, env: ShirtGraspEnv) -> Iterator[Action]:

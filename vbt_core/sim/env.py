@@ -115,6 +115,11 @@ class ShirtGraspEnv:
         """Both camera images, uint8 (H, W, 3): {"wrist": ..., "overhead": ...}."""
         return self._cameras.render(self.physics.data)
 
+    @property
+    def target(self) -> np.ndarray:
+        """Where the tool is being sent: the sum of the operator's clipped displacements."""
+        return self._target.copy()
+
     # -- privileged access (scripted operators, tests; never part of an observation) ----
     def privileged(self) -> dict[str, Any]:
         """Cloth vertices, tool target and gripper state from the simulator's ground truth."""

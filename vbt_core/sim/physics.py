@@ -76,12 +76,28 @@ class Physics:
 
     def shirt_grasped(self) -> bool:
         """True when both finger pads touch the cloth: the shirt is held between the fingers."""
-        pads = set()
+        return self.gripper_contacts()[0]
+
+    def gripper_contacts(self) -> tuple[bool, list[str]]:
+        """(shirt held between both pads, what the pads touch, sorted: any of "distractor",
+        "shirt", "table"), from one pass over the contacts."""
+        pads_on_shirt, touched = set(), set()
         contact = self.data.contact
         for i in range(self.data.ncon):
+            geoms = contact.geom[i]
+            pads = [g for g in geoms if g in self._pads]
+            if not pads:
+                continue
             if self._shirt in contact.flex[i]:
-                pads.update(g for g in contact.geom[i] if g in self._pads)
-        return pads == self._pads
+                pads_on_shirt.update(pads)
+                touched.add("shirt")
+                continue
+            other = geoms[1] if geoms[0] in self._pads else geoms[0]
+            if other == self._table:
+                touched.add("table")
+            elif other in self._distractors:
+                touched.add("distractor")
+        return pads_on_shirt == self._pads, sorted(touched)
 
     def grasp_point(self) -> np.ndarray:
         """A good place to pinch: the cloth vertex nearest the cloth's centroid (privileged)."""
@@ -92,24 +108,6 @@ class Physics:
     def distractor_positions(self) -> np.ndarray:
         """World positions (K, 3) of the distractor objects (privileged)."""
         return self.data.xpos[self._distractor_bodies].copy().reshape(-1, 3)
-
-    def touching(self) -> list[str]:
-        """What the finger pads touch, sorted: any of "distractor", "shirt", "table"."""
-        touched = set()
-        contact = self.data.contact
-        for i in range(self.data.ncon):
-            geoms = contact.geom[i]
-            if not (geoms[0] in self._pads or geoms[1] in self._pads):
-                continue
-            if self._shirt in contact.flex[i]:
-                touched.add("shirt")
-                continue
-            other = geoms[1] if geoms[0] in self._pads else geoms[0]
-            if other == self._table:
-                touched.add("table")
-            elif other in self._distractors:
-                touched.add("distractor")
-        return sorted(touched)
 
     # -- stepping and state ------------------------------------------------------------
     def forward(self) -> None:

@@ -62,5 +62,6 @@ def reward(ended: bool, succeeded: bool) -> float:
 
 def evaluate(physics: Physics) -> dict:
     fraction = physics.lift_fraction()
+    grasped, touching = physics.gripper_contacts()
     return {"lift_fraction": fraction, "success": success.is_success(fraction),
-            "grasped": physics.shirt_grasped(), "touching": physics.touching()}
+            "grasped": grasped, "touching": touching}
