@@ -26,9 +26,7 @@ def record_episode(sessions: sessionmaker[Session], env: ShirtGraspEnv, protocol
 
     def on_step(action, obs, reward, terminated, truncated, info, phase, new_events) -> None:
         recorder.record_step(action.to_dict(), reward, terminated, truncated, obs, info, phase,
-                             env.get_state().physics)
-        for event in new_events:
-            recorder.key_event(event.step, event.kind)
+                             env.get_state().physics, [(e.step, e.kind) for e in new_events])
 
     result = run_episode(env, protocol, seed, actions, on_start=on_start, on_step=on_step)
     episode_id = recorder.episode_id

@@ -20,8 +20,9 @@ from sqlalchemy import Select, case, delete, exists, func, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from app.db.models import (VOTES_PER_EPISODE, Dataset, DatasetEpisode, Episode, Frame, LabelRequest, User,
-                           Vote, VoteEvent, utcnow)
+from app.db.models import (VOTES_PER_EPISODE, Dataset, DatasetEpisode, Episode, LabelRequest, User, Vote,
+                           VoteEvent, utcnow)
+from app.db.queries import frame_png
 
 QUEUED_STATUSES = ("complete",)
 CAMERAS = ("wrist", "overhead")
@@ -132,7 +133,7 @@ def recent_count(session: Session, request: LabelRequest) -> int:
     return min(RECENT_FRAMES, session.get(Episode, request.episode_id).num_steps)
 
 
-def frame_png(session: Session, key: str, camera: str, back: int, viewer: User | None) -> bytes | None:
+def queued_frame_png(session: Session, key: str, camera: str, back: int, viewer: User | None) -> bytes | None:
     """The PNG of `camera`, `back` frames before the final one (0: the final frame) of the
     episode queued under `key`; None for a bad key, or when `viewer` recorded the episode
     (viewer None: someone who may see every episode)."""
@@ -142,8 +143,7 @@ def frame_png(session: Session, key: str, camera: str, back: int, viewer: User |
     episode = session.get(Episode, request.episode_id)
     if viewer is not None and episode.operator_id == viewer.id:
         return None
-    return session.scalar(select(getattr(Frame, camera))
-                          .where(Frame.episode_id == episode.id, Frame.index == episode.num_steps - back))
+    return frame_png(session, episode.id, episode.num_steps - back, camera)
 
 
 # --- votes -------------------------------------------------------------------------------------

@@ -8,7 +8,7 @@ from datetime import datetime, timezone
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session, selectinload
 
-from app.db.models import ROLES, Dataset, DatasetEpisode, Episode, User
+from app.db.models import ROLES, Dataset, DatasetEpisode, Episode, Frame, User
 
 
 def get_or_create_user(session: Session, name: str, role: str = "operator") -> User:
@@ -86,3 +86,9 @@ def dataset_episode_ids(session: Session, dataset_id: int, split: str | None = N
 
 def list_datasets(session: Session) -> list[Dataset]:
     return list(session.scalars(select(Dataset).order_by(Dataset.name, Dataset.version)))
+
+
+def frame_png(session: Session, episode_id: int, index: int, camera: str) -> bytes | None:
+    """The stored PNG of observation `index` of an episode, from `camera` ("wrist" or "overhead")."""
+    return session.scalar(select(getattr(Frame, camera))
+                          .where(Frame.episode_id == episode_id, Frame.index == index))

@@ -13,7 +13,7 @@ its frame. Frames are encoded before the transaction opens, keeping write locks 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -110,9 +110,11 @@ class EpisodeRecorder:
 
     def record_step(self, action: Mapping[str, Any], reward: float, terminated: bool,
                     truncated: bool, obs: Mapping[str, Any], info: Mapping[str, Any],
-                    phase: str, physics_state: np.ndarray) -> None:
-        """Store step i (the action, what it earned, the physics state after it) and frame
-        i + 1 (`obs`, the observation after the action) in one transaction."""
+                    phase: str, physics_state: np.ndarray,
+                    key_events: Sequence[tuple[int, str]] = ()) -> None:
+        """Store step i (the action, what it earned, the physics state after it), frame i + 1
+        (`obs`, the observation after the action) and the key events this step settled, as
+        (step, kind) pairs, in one transaction."""
         episode_id = self._recording("record_step")
         if self._ended:
             raise RuntimeError(f"record_step: episode {episode_id} already terminated or truncated")
@@ -121,6 +123,7 @@ class EpisodeRecorder:
         moves = {k: float(np.clip(getattr(act, k), -self._max_delta, self._max_delta))
                  for k in ("dx", "dy", "dz")}
         index = self.num_steps
+        events = [self._key_event_row(episode_id, step, kind, last=index) for step, kind in key_events]
         frame = frame_row(episode_id, index + 1, obs)
         step = {"episode_id": episode_id, "index": index, **act.to_dict(), **moves,
                 "reward": float(reward), "terminal": bool(terminated), "truncated": bool(truncated),
@@ -129,6 +132,8 @@ class EpisodeRecorder:
         with self._sessions.begin() as session:
             session.execute(insert(Step), [step])
             session.execute(insert(Frame), [frame])
+            if events:
+                session.execute(insert(KeyEvent), events)
             session.execute(update(Episode).where(Episode.id == episode_id)
                             .values(num_steps=index + 1))
         self.num_steps = index + 1
@@ -137,13 +142,17 @@ class EpisodeRecorder:
     def key_event(self, step: int, kind: str) -> None:
         """A key event at step index `step`: a step already recorded or the one about to be."""
         episode_id = self._recording("key_event")
-        if not 0 <= step <= self.num_steps:
-            raise ValueError(f"key_event.step: expected 0..{self.num_steps}, got {step}")
+        row = self._key_event_row(episode_id, step, kind, last=self.num_steps)
+        with self._sessions.begin() as session:
+            session.execute(insert(KeyEvent), [row])
+
+    @staticmethod
+    def _key_event_row(episode_id: int, step: int, kind: str, last: int) -> dict[str, Any]:
+        if not 0 <= step <= last:
+            raise ValueError(f"key_event.step: expected 0..{last}, got {step}")
         if not kind or len(kind) > 32:
             raise ValueError(f"key_event.kind: expected a name of 1..32 characters, got {kind!r}")
-        with self._sessions.begin() as session:
-            session.execute(insert(KeyEvent), [{"episode_id": episode_id, "step": int(step),
-                                                "kind": kind}])
+        return {"episode_id": episode_id, "step": int(step), "kind": kind}
 
     def finish(self, status: str = "complete", success: bool | None = None,
                lift_fraction: float | None = None, operator_success: bool | None = None) -> None:

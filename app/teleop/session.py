@@ -97,9 +97,8 @@ class TeleopSession:
             if terminated or truncated:
                 new += self.protocol.finish(info["success"])
             self.recorder.record_step(action.to_dict(), reward, terminated, truncated, obs, info,
-                                      self.protocol.phase_per_step[-1], self.env.get_state().physics)
-            for event in new:
-                self.recorder.key_event(event.step, event.kind)
+                                      self.protocol.phase_per_step[-1], self.env.get_state().physics,
+                                      [(e.step, e.kind) for e in new])
             if terminated or truncated:
                 return self._finish(claimed=terminated and info["success"])
         elif terminated or truncated:

@@ -13,11 +13,10 @@ from dataclasses import dataclass, field
 import jax
 import numpy as np
 
+from vbt_core.data import ACTION_FIELDS, FRAME_STACK
 from vbt_core.learn.keys import new_key
 from vbt_core.learn.model import Model
 
-FRAME_STACK = 4
-ACTION_FIELDS = ("dx", "dy", "dz", "gripper", "terminate")
 
 
 @dataclass

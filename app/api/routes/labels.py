@@ -58,7 +58,7 @@ def frame(key: str, camera: Literal["wrist", "overhead"], session: SessionDep, u
           back: int = Path(ge=0, le=labels.RECENT_FRAMES, description="frames before the final one")) -> Response:
     """A frame of a queued episode, for anyone but its own operator (researchers and admins
     always); labelers learn keys only from the queue."""
-    png = labels.frame_png(session, key, camera, back, viewer=None if user.role in READERS else user)
+    png = labels.queued_frame_png(session, key, camera, back, viewer=None if user.role in READERS else user)
     if png is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, "frame: not found")
     return Response(png, media_type="image/png", headers={"Cache-Control": "private, max-age=3600"})

@@ -8,8 +8,8 @@ from sqlalchemy import select
 
 from app.api.deps import ResearcherUser, SessionDep
 from app.api.schemas import ResearchEpisode
-from app.db.models import SPLITS, DatasetEpisode, Episode, Frame
-from app.db.queries import get_dataset
+from app.db.models import SPLITS, DatasetEpisode, Episode
+from app.db.queries import frame_png, get_dataset
 
 router = APIRouter(prefix="/research", tags=["research"])
 
@@ -35,7 +35,7 @@ def dataset_episodes(name: str, session: SessionDep, _: ResearcherUser,
             responses={200: {"content": {"image/png": {}}}})
 def frame(episode_id: int, session: SessionDep, _: ResearcherUser, index: int = Path(ge=0),
           camera: str = Path(pattern="^(wrist|overhead)$")) -> Response:
-    png = session.scalar(select(getattr(Frame, camera)).where(Frame.episode_id == episode_id, Frame.index == index))
+    png = frame_png(session, episode_id, index, camera)
     if png is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"episode {episode_id}: no frame {index}")
     return Response(png, media_type="image/png", headers={"Cache-Control": "private, max-age=3600"})
