@@ -5,8 +5,9 @@
 Per algorithm: `grad_steps_per_s` runs the update back to back as the training loop does
 (dispatched without waiting, so the next batch's augmentation overlaps this step's
 gradient), on a batch already on the device; it is the best of several windows, the figure
-closest to an idle machine, with the median beside it. `with_sampling` is the rate `train`
-logs on an in-memory numpy source of 96x96 frames (sampling prefetched, as in training).
+closest to an idle machine, with the median beside it. Batches come from a TransitionDataset
+of random 96x96 frames, downsampled once to the preset's size as `train` does;
+`with_sampling` is the rate `train` itself logs on it (sampling prefetched).
 FLOPs per step are XLA's cost analysis of the compiled stages; the peak is cores x clock x
 32 fp32 FLOP/cycle (AVX2: two FMA units of 8 lanes), and twice that where the CPU has
 AVX-512. Other processes on the machine slow every figure: `load_average_*` says how busy
@@ -26,39 +27,29 @@ from dataclasses import replace
 import jax
 import numpy as np
 
+from vbt_core.data import EpisodeArrays, TransitionDataset
 from vbt_core.learn.agent import create_agent
 from vbt_core.learn.config import ALGOS, AugmentConfig, TrainConfig
-from vbt_core.learn.source import observation_spec
+from vbt_core.learn.source import at_image_size, observation_spec
 from vbt_core.learn.train import train
 from vbt_core.learn.updates import UPDATES
 
-STORED_SIZE, FRAMES = 96, 4
+STORED_SIZE = 96
 
 
-class RandomSource:
-    """Transitions with random frames at the stored resolution (the sampling cost is real)."""
+def random_dataset(episodes: int = 10, steps: int = 50, seed: int = 0) -> TransitionDataset:
+    """Episodes of random frames at the stored resolution, as the store loads them."""
+    rng = np.random.default_rng(seed)
 
-    def __init__(self, size: int = 512, seed: int = 0):
-        rng = np.random.default_rng(seed)
-        self.frames = {cam: rng.integers(0, 256, (size, FRAMES, STORED_SIZE, STORED_SIZE, 3), np.uint8)
-                       for cam in ("wrist", "overhead")}
-        self.size = size
+    def episode(i: int) -> EpisodeArrays:
+        frames = lambda: rng.integers(0, 256, (steps + 1, STORED_SIZE, STORED_SIZE, 3), np.uint8)  # noqa: E731
+        actions = np.concatenate([rng.uniform(-0.05, 0.05, (steps, 3)), rng.integers(0, 2, (steps, 2))], 1)
+        return EpisodeArrays(i, frames(), frames(), rng.uniform(0.2, 0.6, (steps + 1, 3)).astype(np.float32),
+                             rng.integers(0, 2, steps + 1).astype(np.float32), actions.astype(np.float32),
+                             np.arange(steps) == steps - 1, np.zeros(steps, bool))
 
-    def __len__(self) -> int:
-        return self.size
-
-    def sample(self, batch_size: int, rng: np.random.Generator) -> dict:
-        def obs(idx):
-            return {**{cam: f[idx] for cam, f in self.frames.items()},
-                    "ee_pos": rng.uniform(0.2, 0.6, (batch_size, FRAMES, 3)).astype(np.float32),
-                    "gripper_closed": rng.integers(0, 2, (batch_size, FRAMES)).astype(np.float32)}
-
-        return {"observations": obs(rng.integers(0, self.size, batch_size)),
-                "next_observations": obs(rng.integers(0, self.size, batch_size)),
-                "actions": np.concatenate([rng.uniform(-0.05, 0.05, (batch_size, 3)),
-                                           rng.integers(0, 2, (batch_size, 2))], 1).astype(np.float32),
-                "rewards": np.full(batch_size, -0.01, np.float32),
-                "masks": np.ones(batch_size, np.float32)}
+    data = [episode(i) for i in range(episodes)]
+    return TransitionDataset(data, {e.episode_id: e.episode_id % 2 == 0 for e in data})
 
 
 def peak_gflops() -> dict:
@@ -84,9 +75,9 @@ def windows(run_steps, seconds: float, window: float = 1.0) -> tuple[list[float]
     return rates, total
 
 
-def bench(config: TrainConfig, seconds: float, source: RandomSource) -> dict:
+def bench(config: TrainConfig, seconds: float, source: TransitionDataset) -> dict:
     rng = np.random.default_rng(0)
-    batch = source.sample(config.batch_size, rng)
+    batch = at_image_size(source, config.network.image_size).sample(config.batch_size, rng)  # as `train` does
     agent = create_agent(config, observation_spec(batch["observations"]))
     update = UPDATES[config.algo]
     flops = update.compiled_flops(agent, batch, config)
@@ -108,7 +99,7 @@ def bench(config: TrainConfig, seconds: float, source: RandomSource) -> dict:
             "gflop_per_step": round(flops / 1e9, 3), "achieved_gflops": round(flops * best / 1e9, 1)}
 
 
-def training_rate(config: TrainConfig, source: RandomSource, steps: float) -> float:
+def training_rate(config: TrainConfig, source: TransitionDataset, steps: float) -> float:
     """Best steps/s that `train` itself logs (prefetched sampling, checkpoint at the end)."""
     steps = max(40, int(steps) // 20 * 20)
     rates = []
@@ -125,7 +116,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=4.0)
     parser.add_argument("--algos", default=",".join(ALGOS))
     args = parser.parse_args()
-    source, peak = RandomSource(), peak_gflops()
+    source, peak = random_dataset(), peak_gflops()
     net = TrainConfig(preset=args.preset).network
     out = {"preset": args.preset, "batch_size": args.batch_size, "image_size": net.image_size,
            "stored_image_size": STORED_SIZE, "channels": list(net.channels), "blocks": list(net.blocks),

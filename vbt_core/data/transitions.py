@@ -8,7 +8,8 @@ index rows, so the four copies exist only in the batch handed to the learner.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import copy
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -78,6 +79,13 @@ class TransitionDataset:
     def nbytes(self) -> int:
         """Memory held by the observation arrays (each frame once)."""
         return sum(array.nbytes for array in self._obs.values())
+
+    def map_frames(self, fn: Callable[[np.ndarray], np.ndarray]) -> "TransitionDataset":
+        """The same transitions with each camera's frames (N, H, W, 3) replaced by fn(frames):
+        the learner downsamples them once this way rather than in every batch."""
+        out = copy.copy(self)
+        out._obs = {key: fn(x) if x.dtype == np.uint8 else x for key, x in self._obs.items()}
+        return out
 
     def batch(self, indices: np.ndarray) -> Batch:
         """The transitions at `indices` (positions in 0..len-1), in that order."""

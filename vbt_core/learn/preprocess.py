@@ -18,25 +18,33 @@ def is_frames(x) -> bool:
     return x.dtype == jnp.uint8
 
 
+@partial(jax.jit, static_argnames="size")
+def downsample_frames(frames: jax.Array, size: int) -> jax.Array:
+    """uint8 (..., H, W, 3) -> uint8 (..., size, size, 3), area-averaged and rounded.
+
+    The project's one resize: training applies it once to a dataset's frames (source.py),
+    inference to every observation (prepare_observations), so both see the same pixels.
+    An integer factor is a box average (exact area resampling) written as a sum of strided
+    slices, which XLA fuses into one pass (a reshape-mean took 18x longer here). Other
+    sizes go through an antialiased linear resize.
+    """
+    *lead, h, w, c = frames.shape
+    if (h, w) == (size, size):
+        return frames
+    x = frames.astype(jnp.float32)
+    if h % size == 0 and w % size == 0:
+        fh, fw = h // size, w // size
+        x = sum(x[..., i::fh, j::fw, :] for i in range(fh) for j in range(fw)) / (fh * fw)
+    else:
+        x = jax.image.resize(x, (*lead, size, size, c), method="linear", antialias=True)
+    return jnp.clip(jnp.round(x), 0, 255).astype(jnp.uint8)
+
+
 def resize_frames(frames: jax.Array, size: int) -> jax.Array:
     """uint8 (B, T, H, W, 3) -> float32 (B, size, size, T, 3) in [0, 1]: the prepared layout,
     where a sample's frames sit side by side on the channel axes (what the encoder and the
-    augmentations read, without transposing again).
-
-    An integer factor is a box average (exact area resampling) written as a sum of strided
-    slices: XLA fuses it into one pass (1.4 ms for 64x4 frames 96 -> 48 here, where a
-    reshape-mean took 25 ms and jax.image.resize more). Other sizes go through an
-    antialiased linear resize.
-    """
-    b, t, h, w, c = frames.shape
-    x = frames.transpose(0, 2, 3, 1, 4).astype(jnp.float32)
-    if (h, w) == (size, size):
-        return x / 255.0
-    if h % size == 0 and w % size == 0:
-        fh, fw = h // size, w // size
-        total = sum(x[:, i::fh, j::fw] for i in range(fh) for j in range(fw))
-        return total * (1.0 / (255.0 * fh * fw))
-    return jax.image.resize(x / 255.0, (b, size, size, t, c), method="linear", antialias=True)
+    augmentations read, without transposing again)."""
+    return downsample_frames(frames, size).transpose(0, 2, 3, 1, 4).astype(jnp.float32) / 255.0
 
 
 def prepare_observations(obs: dict, image_size: int) -> dict[str, jax.Array]:

@@ -6,7 +6,10 @@ every other array is a float vector per sample (ee_pos (B, T, 3), gripper_closed
 a `state` (B, D) in tests). Actions are dx, dy, dz in metres within +-0.05, then gripper and
 terminate as 0/1. `masks` is 0 where the episode terminated at that transition.
 
-`train` calls `sample` from one background thread (prefetch.py), never two at once.
+`train` calls `sample` from one background thread (prefetch.py), never two at once. A source
+may also offer `map_frames(fn)`, the same source with fn applied to each camera's frame array
+(TransitionDataset does): `train` then downsamples the frames once, before the first batch,
+instead of on device in every step.
 """
 
 from __future__ import annotations
@@ -15,6 +18,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from vbt_core.learn.preprocess import downsample_frames
+
 Batch = dict[str, Any]
 
 
@@ -22,6 +27,21 @@ class DataSource(Protocol):
     def sample(self, batch_size: int, rng: np.random.Generator) -> Batch: ...
 
     def __len__(self) -> int: ...
+
+
+def at_image_size(source: DataSource, size: int, chunk: int = 2048) -> DataSource:
+    """`source` with its frames downsampled to size x size where it can map them, as the
+    networks' inputs are (preprocess.downsample_frames). A batch of 64 stacked transitions
+    holds 512 frames of each camera, and every frame is sampled many times over a run."""
+    map_frames = getattr(source, "map_frames", None)
+    if map_frames is None:
+        return source
+
+    def downsample(frames: np.ndarray) -> np.ndarray:
+        return np.concatenate([np.asarray(downsample_frames(frames[i:i + chunk], size))
+                               for i in range(0, len(frames), chunk)])
+
+    return map_frames(downsample)
 
 
 def observation_spec(observations: dict[str, np.ndarray]) -> dict[str, list]:

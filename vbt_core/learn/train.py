@@ -25,7 +25,7 @@ from vbt_core.learn.agent import Agent, create_agent
 from vbt_core.learn.checkpoint import Checkpoints
 from vbt_core.learn.config import TrainConfig
 from vbt_core.learn.prefetch import Prefetch
-from vbt_core.learn.source import DataSource, check_batch, observation_spec
+from vbt_core.learn.source import DataSource, at_image_size, check_batch, observation_spec
 from vbt_core.learn.updates import UPDATES
 
 MetricsCallback = Callable[[int, dict], None]
@@ -36,6 +36,7 @@ def train(config: TrainConfig, source: DataSource, workdir: str | Path, *,
     """Train `config.algo` on `source` up to `config.steps`, checkpointing into `workdir`."""
     if len(source) < 1:
         raise ValueError("source: has no transitions")
+    source = at_image_size(source, config.network.image_size)
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     checkpoints = Checkpoints(workdir, keep=config.keep_checkpoints)

@@ -6,10 +6,12 @@ import numpy as np
 import pytest
 from PIL import Image, ImageFilter
 
+from vbt_core.data import EpisodeArrays, TransitionDataset
 from vbt_core.learn.augment import augment, blur, warp
 from vbt_core.learn.config import AugmentConfig
 from vbt_core.learn.keys import new_key
 from vbt_core.learn.preprocess import prepare_observations, resize_frames
+from vbt_core.learn.source import at_image_size
 
 
 def frames(batch=6, size=16, same_frames=True, seed=0):
@@ -89,12 +91,32 @@ def test_sharpness_blurs_like_pil_smooth():
     assert np.allclose(blur(jnp.full((8, 5, 4, 3), 0.3)), 0.3, atol=1e-6)  # edges renormalised
 
 
-def test_resize_is_an_area_average_in_the_prepared_layout():
+def test_resize_is_a_rounded_area_average_in_the_prepared_layout():
     stored = np.random.default_rng(0).integers(0, 256, (2, 4, 96, 96, 3), np.uint8)
     out = np.asarray(resize_frames(jnp.asarray(stored), 32))
     assert out.shape == (2, 32, 32, 4, 3) and out.dtype == np.float32
-    want = stored.reshape(2, 4, 32, 3, 32, 3, 3).mean(axis=(3, 5)).transpose(0, 2, 3, 1, 4) / 255
-    assert np.allclose(out, want, atol=1e-5)
+    want = np.round(stored.reshape(2, 4, 32, 3, 32, 3, 3).mean(axis=(3, 5))).transpose(0, 2, 3, 1, 4) / 255
+    assert np.allclose(out, want, atol=1e-6)
     assert resize_frames(jnp.asarray(stored[:, :, :90, :90]), 32).shape == (2, 32, 32, 4, 3)  # any size
     prepared = prepare_observations({"wrist": stored, "ee_pos": np.ones((2, 4, 3))}, 32)
     assert prepared["ee_pos"].dtype == jnp.float32
+
+
+@pytest.mark.parametrize("stored_size", [96, 90])
+def test_a_dataset_downsampled_once_prepares_as_its_stored_frames_do(stored_size):
+    """Training downsamples a dataset's frames once; inference resizes each observation: the
+    networks must see the same pixels either way."""
+    rng = np.random.default_rng(1)
+    episodes = [EpisodeArrays(i, *rng.integers(0, 256, (2, 6, stored_size, stored_size, 3), np.uint8),
+                              np.zeros((6, 3), np.float32), np.zeros(6, np.float32), np.zeros((5, 5), np.float32),
+                              np.zeros(5, bool), np.zeros(5, bool)) for i in (1, 2)]
+    data = TransitionDataset(episodes, {1: True, 2: False})
+    small = at_image_size(data, 32, chunk=5)  # chunks that do not divide the 12 frames
+    assert small.nbytes < data.nbytes and data.batch(np.arange(3))["observations"]["wrist"].shape[2] == stored_size
+    for part in ("observations", "next_observations"):
+        stored, downsampled = data.batch(np.arange(10))[part], small.batch(np.arange(10))[part]
+        assert downsampled["wrist"].shape == (10, 4, 32, 32, 3)
+        for key in ("wrist", "overhead"):
+            assert np.array_equal(prepare_observations(stored, 32)[key], prepare_observations(downsampled, 32)[key])
+
+
