@@ -2,11 +2,12 @@
 stacked frames of that sample so that motion between frames stays real.
 
 The paper augments "aggressively" to train encoders from scratch on ~10k steps of data:
-brightness, sharpness, colour, contrast, artificial shadows, rotation and cropping. dm-pix
-does brightness and contrast. Its HSV saturation and hue (5x), affine rotation (200x) and
-blur (30x) cost too much under vmap on a CPU, so those are written here: a 3x3 colour
-matrix, one gather-based warp for rotation and crop (matching pix.rotate; tests check it),
-PIL's smoothing filter as window sums. The shadow is a soft-edged dark half-plane.
+brightness, sharpness, colour, contrast, artificial shadows, rotation and cropping. dm-pix's
+HSV saturation and hue (5x), affine rotation (200x) and blur (30x) cost too much under vmap
+on a CPU, so those are written here: a 3x3 colour matrix, one gather-based warp for rotation
+and crop (matching pix.rotate), PIL's smoothing filter as window sums. Brightness and
+contrast are dm-pix's, composed with the colour matrix into one affine map. Tests check each
+against dm-pix or PIL. The shadow is a soft-edged dark half-plane.
 
 Frames are prepared frames: float (B, H, W, T, 3) in [0, 1] (preprocess.py).
 Each augmentation can be turned off (strength 0 in AugmentConfig).
@@ -16,7 +17,6 @@ from __future__ import annotations
 
 from functools import partial
 
-import dm_pix as pix
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -70,19 +70,34 @@ def geometry_sample(u: jax.Array, x: jax.Array, config: AugmentConfig) -> jax.Ar
 
 
 def pixel_sample(u: jax.Array, x: jax.Array, config: AugmentConfig) -> jax.Array:
-    """(H, W, T, 3): one draw of each pixel augmentation for all T frames."""
+    """(H, W, T, 3): one draw of each pixel augmentation for all T frames.
+
+    In order: sharpness, brightness, contrast, saturation and hue, shadow, then one clip.
+    Brightness to hue are affine in the colour, so they are composed into one map
+    y = A v + o per sample (colour_affine); XLA ran the ops one by one 35% slower. Contrast
+    scales about the frames' mean before sharpening, which sharpening keeps but at the
+    borders: reading it after would compute the blur twice.
+    """
+    mean = x.mean(axis=(0, 1))
     if config.sharpness:
         x = adjust_sharpness(x, draw(u[0], config.sharpness, 1.0))
-    if config.brightness:
-        x = pix.adjust_brightness(x, draw(u[1], config.brightness))
-    if config.contrast:
-        h, w, t, c = x.shape
-        x = pix.adjust_contrast(x.reshape(h, w, t * c), draw(u[2], config.contrast, 1.0)).reshape(x.shape)
-    if config.saturation or config.hue:
-        x = mix_colours(x, colour_matrix(draw(u[3], config.saturation, 1.0), draw(u[4], config.hue)))
+    if any((config.brightness, config.contrast, config.saturation, config.hue)):
+        matrix, offset = colour_affine(mean, draw(u[1], config.brightness),
+                                       draw(u[2], config.contrast, 1.0),
+                                       colour_matrix(draw(u[3], config.saturation, 1.0), draw(u[4], config.hue)))
+        x = mix_colours(x, matrix) + offset
     if config.shadow:
         x = add_shadow(x, config.shadow * u[5], 2 * jnp.pi * u[6], draw(u[7], 0.5))
     return jnp.clip(x, 0, 1)
+
+
+def colour_affine(mean: jax.Array, brightness: jax.Array, contrast: jax.Array,
+                  matrix: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(A, o) with A v + o = matrix @ pix.adjust_contrast(pix.adjust_brightness(v, brightness),
+    contrast), for frames v whose per-frame, per-channel mean is `mean` (T, 3): dm-pix's
+    contrast scales about that mean."""
+    offset = ((1 - contrast) * mean + brightness) @ matrix.T
+    return contrast * matrix, offset
 
 
 geometry_stage = _per_sample(geometry_sample, 3, stream=0)

@@ -7,7 +7,7 @@ import pytest
 from PIL import Image, ImageFilter
 
 from vbt_core.data import EpisodeArrays, TransitionDataset
-from vbt_core.learn.augment import augment, blur, warp
+from vbt_core.learn.augment import augment, blur, colour_affine, colour_matrix, mix_colours, warp
 from vbt_core.learn.config import AugmentConfig
 from vbt_core.learn.keys import new_key
 from vbt_core.learn.preprocess import prepare_observations, resize_frames
@@ -74,6 +74,14 @@ def test_rotation_matches_dm_pix():
     ours = warp(x, jnp.float32(0.1), jnp.zeros(2))
     theirs = pix.rotate(x.reshape(h, w, t * c), jnp.float32(0.1), order=1, mode="nearest").reshape(x.shape)
     assert np.abs(np.asarray(ours) - np.asarray(theirs)).max() < 1e-5
+
+
+def test_colour_affine_is_dm_pix_brightness_then_contrast_then_the_colour_matrix():
+    v = jnp.asarray(np.random.default_rng(2).uniform(0, 1, (12, 10, 4, 3)), jnp.float32)
+    matrix = colour_matrix(jnp.float32(1.2), jnp.float32(0.02))
+    contrasted = pix.adjust_contrast(pix.adjust_brightness(v, 0.07).reshape(12, 10, 12), 1.3).reshape(v.shape)
+    affine, offset = colour_affine(v.mean(axis=(0, 1)), 0.07, 1.3, matrix)
+    assert np.allclose(mix_colours(v, affine) + offset, mix_colours(contrasted, matrix), atol=1e-5)
 
 
 def test_crop_is_an_integer_shift_with_edges_repeated():
