@@ -1,8 +1,9 @@
 """One gradient step, shared by the algorithms; an algorithm is just its loss function.
 
-A step is four jitted stages: prepare the batch (resize, normalise), augment its geometry,
-augment its pixels, then `learn`: the gradient of the loss over all parameters, one Adam
-step, and the target critic's Polyak update. The stage boundaries are deliberate: XLA's CPU
+A step is four jitted stages: prepare the batch (layout, scale, normalise; frames not yet at
+the network's size are resized here), augment its geometry, augment its pixels, then
+`learn`: the gradient of the loss over all parameters, one Adam step, and the target
+critic's Polyak update. The stage boundaries are deliberate: XLA's CPU
 compiler ignores optimization barriers and, in one program, fused the resize and the
 augmentations into the gathers and the layout copies that the convolutions' weight
 gradients want, recomputing them many times over (the IQL step took 3-5x longer).
@@ -62,8 +63,8 @@ class Update:
     reads_next: bool = True  # BC never looks at next observations: they are not prepared
 
     def __call__(self, agent: Agent, batch: dict, config: TrainConfig) -> tuple[Agent, dict]:
-        # The key chain never waits for `learn`: the next batch's augmentation can run on one
-        # core while this step's gradient runs on the other (the augmentations are serial).
+        # The key chain never waits for `learn`, so dispatching the next batch's stages
+        # never waits for this step's gradient.
         rng, aug_key, loss_key = split_key(agent.rng)
         batch = augment_batch(aug_key, self.prepare(batch, config), config)
         agent, metrics = learn(agent, batch, loss_key, config, self.loss)
