@@ -10,14 +10,16 @@ const fmt = (s) => (s.mean === null ? "n/a" : `${s.mean.toFixed(3)} ± ${s.se ==
 const pct = (p, se) => (p === null ? "n/a" : `${(100 * p).toFixed(1)}% ± ${(100 * se).toFixed(1)}`);
 const plots = {};
 let watched = null;
+let evaluated = null; // the A/B evaluation whose results are shown: they fill in as labels come
 let checkpoints = [];
 
-function plot(id, series, data, opts = {}) {
+// `series` are labels; `perSeries[i]` adds uPlot options to series i (e.g. its paths).
+function plot(id, series, data, { perSeries = [], ...opts } = {}) {
   plots[id]?.destroy();
   const el = $(id);
   el.replaceChildren();
-  plots[id] = new uPlot({ width: 720, height: 260, scales: { x: { time: false } }, series: [{}, ...series.map(
-    (label, i) => ({ label, stroke: COLORS[i % COLORS.length], width: 1.5, ...(opts.series?.[i] || {}) }))], ...opts },
+  plots[id] = new uPlot({ width: 720, height: 260, scales: { x: { time: false } }, ...opts, series: [{}, ...series.map(
+    (label, i) => ({ label, stroke: COLORS[i % COLORS.length], width: 1.5, ...(perSeries[i] || {}) }))] },
   data, el);
   return plots[id];
 }
@@ -45,6 +47,7 @@ async function refreshJobs() {
     return tr;
   }));
   if (watched !== null) await showLosses(watched);
+  if (evaluated !== null) await showEvaluation(evaluated);
   if (jobs.some((j) => j.status === "done") && jobs.length) await refreshCheckpoints();
 }
 
@@ -151,26 +154,86 @@ async function showHistogram() {
   const centres = h.edges.slice(0, -1).map((e, i) => (e + h.edges[i + 1]) / 2);
   const stepped = { paths: uPlot.paths.stepped({ align: 0 }) };
   plot("hist-plot", [`train (n=${h.train.n})`, `held-out (n=${h.heldout.n})`], [centres, h.train.density, h.heldout.density],
-    { series: [stepped, stepped] });
+    { perSeries: [stepped, stepped] });
 }
 
 $("value-checkpoint").addEventListener("change", loadEpisodes);
 $("value-split").addEventListener("change", loadEpisodes);
 $("value-episode").addEventListener("change", showValues);
 
+// Grouped bars, one colour per checkpoint, with +-1 s.e. whiskers: the shape of the paper's
+// key-step figure. `series` is [{label, values: [{mean, se, n}] per group}].
+const SVG = "http://www.w3.org/2000/svg";
+
+function svg(tag, attrs, text) {
+  const el = document.createElementNS(SVG, tag);
+  Object.entries(attrs).forEach(([k, v]) => el.setAttribute(k, v));
+  if (text !== undefined) el.textContent = text;
+  return el;
+}
+
+function barChart(title, groups, series) {
+  const [width, height, left, top, bottom] = [340, 220, 46, 22, 34];
+  const ends = series.flatMap((s) => s.values.filter((v) => v.mean !== null)
+    .flatMap((v) => [v.mean - (v.se ?? 0), v.mean + (v.se ?? 0)]));
+  const [low, high] = [Math.min(0, ...ends), Math.max(0, ...ends)];
+  const y = (value) => top + (height - top - bottom) * (high - value) / (high - low || 1);
+  const groupWidth = (width - left) / groups.length;
+  const barWidth = (groupWidth * 0.8) / Math.max(1, series.length);
+  const chart = svg("svg", { width, height, class: "bars", role: "img", "aria-label": title });
+  chart.append(svg("text", { x: left, y: 14, "font-size": 12, "font-weight": "bold" }, title));
+  [low, 0, high].filter((tick) => tick === 0 || Math.abs(y(tick) - y(0)) > 12).forEach((tick) => {
+    chart.append(svg("line", { x1: left, x2: width, y1: y(tick), y2: y(tick), stroke: tick === 0 ? "#555" : "#ddd" }));
+    chart.append(svg("text", { x: left - 4, y: y(tick) + 4, "font-size": 10, "text-anchor": "end" }, tick.toFixed(2)));
+  });
+  groups.forEach((group, g) => {
+    const x0 = left + g * groupWidth + groupWidth * 0.1;
+    chart.append(svg("text", { x: x0 + groupWidth * 0.4, y: height - 12, "font-size": 10, "text-anchor": "middle" },
+      group.replace("_", " ")));
+    series.forEach((s, i) => {
+      const v = s.values[g];
+      if (v.mean === null) return;
+      const x = x0 + i * barWidth;
+      const bar = svg("rect", { x, width: barWidth - 2, y: Math.min(y(v.mean), y(0)),
+        height: Math.abs(y(v.mean) - y(0)), fill: COLORS[i % COLORS.length], "data-mean": v.mean });
+      bar.append(svg("title", {}, `${s.label}: ${fmt(v)}`));
+      chart.append(bar);
+      if (v.se !== null) {
+        const mid = x + (barWidth - 2) / 2;
+        chart.append(svg("line", { x1: mid, x2: mid, y1: y(v.mean - v.se), y2: y(v.mean + v.se), stroke: "#111",
+          class: "whisker" }));
+      }
+    });
+  });
+  return chart;
+}
+
 $("key-refresh").addEventListener("click", async () => {
   const dataset = $("key-dataset").value.trim();
   const rows = [];
+  const summaries = [];
   for (const c of checkpoints.filter((k) => k.algo !== "bc")) {
     const s = await api(`/checkpoints/${c.id}/key-steps${dataset ? `?dataset=${encodeURIComponent(dataset)}` : ""}`);
+    summaries.push({ c, s });
     rows.push(row([c.id, s.dataset, c.algo, s.episodes, ...KEY_KINDS.map((k) => fmt(s.key_steps[k].q)),
       ...KEY_KINDS.map((k) => fmt(s.key_steps[k].v))]));
   }
   $("key-rows").replaceChildren(...rows);
+  const series = (head) => summaries.map(({ c, s }) => ({ label: `#${c.id} ${c.algo} on ${s.dataset}`,
+    values: KEY_KINDS.map((k) => s.key_steps[k][head]) }));
+  const legend = summaries.map(({ c, s }, i) => {
+    const item = document.createElement("span");
+    item.style.color = COLORS[i % COLORS.length];
+    item.textContent = `■ #${c.id} ${c.algo} on ${s.dataset}  `;
+    return item;
+  });
+  $("key-plot").replaceChildren(barChart("mean Q(s, a) at the key step", KEY_KINDS, series("q")),
+    barChart("mean V(s) at the key step", KEY_KINDS, series("v")), document.createElement("br"), ...legend);
 });
 
 // --- A/B evaluation -----------------------------------------------------------------------
 async function showEvaluation(jobId) {
+  evaluated = jobId;
   const r = await api(`/evaluations/${jobId}`);
   $("eval-rows").replaceChildren(...r.results.map((p) => row([jobId, p.dataset, p.algo, p.episodes, p.labeled,
     pct(p.success_rate, p.success_se), pct(p.sim_success_rate, p.sim_success_se)])));

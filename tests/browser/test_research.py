@@ -51,6 +51,32 @@ def test_train_from_the_page_then_inspect_values(browser, server):
     hovered = int(page.text_content("#frame-step"))
     assert 0 < hovered < steps
     page.wait_for_selector("#hist-plot .uplot")
+    legend = page.text_content("#hist-plot .u-legend")
+    assert "train (n=" in legend and "held-out (n=" in legend  # both densities drawn, labelled
     page.click("#key-refresh")
     page.wait_for_selector("#key-rows tr")
     assert "±" in page.text_content("#key-rows")
+    q_cells = page.eval_on_selector_all("#key-rows td:nth-child(n+5):nth-child(-n+7)", "tds => tds.map(t => t.textContent)")
+    charts = page.locator("#key-plot svg.bars")
+    assert charts.count() == 2  # Q and V
+    bars = charts.nth(0).locator("rect")
+    assert bars.count() == sum(cell != "n/a" for cell in q_cells) > 0  # one bar per measured key step
+    shown = sorted(round(float(bars.nth(i).get_attribute("data-mean")), 3) for i in range(bars.count()))
+    assert shown == sorted(float(cell.split(" ")[0]) for cell in q_cells if cell != "n/a")
+
+    # An A/B evaluation from the page; its table fills in as labelers vote, with no click.
+    page.select_option("#eval-checkpoints", index=0)
+    page.fill("#eval-episodes", "2")
+    page.click("#eval-form button[type=submit]")
+    page.wait_for_function("[...document.querySelectorAll('#job-rows tr')].some(r => r.children[1].textContent === "
+                           "'evaluate' && r.children[3].textContent === 'done')", timeout=240_000)
+    page.locator("#job-rows tr", has_text="evaluate").get_by_role("button", name="Results").click()
+    page.wait_for_selector("#eval-rows tr")
+    cells = page.eval_on_selector_all("#eval-rows tr td", "tds => tds.map(t => t.textContent)")
+    assert cells[3:6] == ["2", "0", "n/a"]  # episodes, labeled, success by labelers
+    for i in range(3):
+        voter = server.add_user(f"voter{i}", "labeler")
+        while (item := server.request("GET", "/api/labels/next", voter)[1].get("item")) is not None:
+            assert server.request("POST", f"/api/episodes/{item['episode_id']}/votes", voter, {"success": False})[0] == 201
+    page.wait_for_function("document.querySelector('#eval-rows tr td:nth-child(5)').textContent === '2'")
+    assert page.text_content("#eval-rows tr td:nth-child(6)") == "0.0% ± 0.0"
