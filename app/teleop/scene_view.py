@@ -50,7 +50,9 @@ class SceneView:
 
     def _released(self, event) -> None:
         if event.phase == "end":
-            self._on_goal(np.asarray(event.target.position, dtype=float))
+            # A copy: viser updates the handle's position array in place when place_gizmo
+            # follows the arm, which turned the goal into the arm's own position mid-walk.
+            self._on_goal(np.array(event.target.position, dtype=float))
 
     def place_gizmo(self, position: np.ndarray) -> None:
         if self.gizmo is not None:

@@ -90,6 +90,35 @@ def test_vbt_episode_by_keyboard_lands_in_the_store(pages, live_server):
     page.close()
 
 
+# Where the target gizmo's z arrow is drawn at the start of every scene (the arm's home pose)
+# seen from scene_view.CAMERA_POSITION in a 1100x750 viewport.
+GIZMO_Z_ARROW = (543, 228)
+
+
+def test_dragging_the_target_gizmo_up_steps_the_arm_up(pages, live_server):
+    token = live_server.add_user("op-gizmo", "operator")
+    page = open_cockpit(pages, live_server, token)
+    page.get_by_text("Logged in as").wait_for()
+    page.get_by_role("button", name="Start").click()
+    episode_id = wait_for(lambda: rows(live_server, "SELECT e.id FROM episodes e JOIN users u ON u.id = e.operator_id "
+                                                    "WHERE u.name = 'op-gizmo' AND e.status = 'recording'"))[0][0]
+    page.wait_for_timeout(5000)  # the arm's meshes load (software WebGL)
+    x, y = GIZMO_Z_ARROW
+    page.mouse.move(x, y)
+    page.mouse.down()
+    for i in range(1, 16):
+        page.mouse.move(x, y - 4 * i)
+        page.wait_for_timeout(50)
+    page.mouse.up()  # released: the arm walks to the gizmo in clipped steps (3 cm at most)
+
+    def climbed():
+        moves = rows(live_server, "SELECT dx, dy, dz FROM steps WHERE episode_id = ?", episode_id)
+        return moves if sum(m[2] for m in moves) > 0.08 else None
+
+    moves = wait_for(climbed)  # the 60 px drag asks for about 11 cm
+    assert len(moves) >= 3 and all(dz > 0 and dz > 3 * max(abs(dx), abs(dy)) for dx, dy, dz in moves), moves
+
+
 def test_two_browsers_get_separate_simulators_and_a_closed_tab_leaves_it_incomplete(pages, live_server):
     token_a = live_server.add_user("op-a2", "operator")
     token_b = live_server.add_user("op-b2", "operator")
