@@ -144,6 +144,7 @@ class NetIn(BaseModel):
     blocks: list[int] | int = 1
     feature_dim: int = Field(ge=1)
     hidden_dims: list[int] = Field(min_length=1)
+    stem: Literal["conv", "patch"] = "conv"
 
 
 class TrainJobIn(BaseModel):

@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, fields, replace
 
 ALGOS = ("bc", "awac", "iql")
+STEMS = ("conv", "patch")
 
 
 @dataclass(frozen=True)
@@ -26,6 +27,9 @@ class NetConfig:
     blocks: tuple[int, ...] = (0, 0, 1)  # residual blocks after each stage's conv; an int: all stages
     feature_dim: int = 64  # per-camera features after the projection
     hidden_dims: tuple[int, ...] = (256, 256)
+    # The first stage's stride-2 layer: "conv", ResNet's 3x3 convolution, or "patch", 2x2
+    # patches through one linear map (ConvNeXt's patchify stem, at patch size 2).
+    stem: str = "conv"
 
     def __post_init__(self) -> None:
         if isinstance(self.blocks, int):
@@ -40,12 +44,18 @@ class NetConfig:
             raise ValueError(f"net.blocks: one count >= 0 per stage of channels {self.channels}, got {self.blocks}")
         if self.feature_dim < 1 or not self.hidden_dims:
             raise ValueError("net: feature_dim >= 1 and at least one hidden layer")
+        if self.stem not in STEMS:
+            raise ValueError(f"net.stem: expected one of {STEMS}, got {self.stem!r}")
+        if self.stem == "patch" and self.image_size % 2:
+            raise ValueError(f"net.image_size: the patch stem needs an even size, got {self.image_size}")
 
 
 PRESETS = {
     # Sized with bench/train.py on the 2-core CPU (README.md): 32 = 96 / 3, an exact area
     # resize; 48x48 halved the IQL rate, a residual block costs little only at the last stage.
-    "small": NetConfig(),
+    # The patch stem: XLA's CPU weight gradient of the 3x3 first conv was a third of the
+    # whole IQL gradient step; as a matmul it costs a fifth of that.
+    "small": NetConfig(stem="patch"),
     # The paper gives no sizes: ResNet-18 widths and depth at the stored 96x96, for a GPU.
     "paper": NetConfig(image_size=96, channels=(64, 128, 256, 512), blocks=(2, 2, 2, 2), feature_dim=256),
 }

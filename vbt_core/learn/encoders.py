@@ -28,9 +28,10 @@ class ResNetEncoder(nn.Module):
     """Prepared frames (B, H, W, T, 3) in [0, 1] -> (B, feature_dim) in [-1, 1].
 
     Frames are stacked on the channel axis (early fusion). Each stage halves the resolution
-    with a stride-2 conv, then adds its number of residual blocks. Features are projected,
-    layer-normalised and squashed by tanh, which keeps critics stable when trained from
-    scratch (DrQ, jaxrl2's pixel learners).
+    with a stride-2 3x3 conv, then adds its residual blocks; with the patch stem the first
+    stage's is a linear map of each 2x2 patch instead (a 2x2 stride-2 conv, as a matmul).
+    Features are projected, layer-normalised and squashed by tanh, which keeps critics
+    stable when trained from scratch (DrQ, jaxrl2's pixel learners).
     """
 
     net: NetConfig
@@ -40,11 +41,20 @@ class ResNetEncoder(nn.Module):
         b, h, w, t, c = frames.shape
         x = frames.reshape(b, h, w, t * c) - 0.5
         for i, (channels, blocks) in enumerate(zip(self.net.channels, self.net.blocks)):
-            x = nn.Conv(channels, (3, 3), strides=2)(x if i == 0 else nn.relu(x))
+            if i == 0 and self.net.stem == "patch":
+                x = nn.Dense(channels, name="stem")(space_to_depth(x))
+            else:
+                x = nn.Conv(channels, (3, 3), strides=2)(x if i == 0 else nn.relu(x))
             for _ in range(blocks):
                 x = ResidualBlock(channels)(x)
         x = nn.relu(x).reshape(b, -1)
         return jnp.tanh(nn.LayerNorm()(nn.Dense(self.net.feature_dim)(x)))
+
+
+def space_to_depth(x: jax.Array) -> jax.Array:
+    """(B, H, W, C) -> (B, H/2, W/2, 4C): each 2x2 patch's pixels side by side."""
+    b, h, w, c = x.shape
+    return x.reshape(b, h // 2, 2, w // 2, 2, c).transpose(0, 1, 3, 2, 4, 5).reshape(b, h // 2, w // 2, 4 * c)
 
 
 class ObservationEncoder(nn.Module):

@@ -8,7 +8,8 @@ from vbt_core.learn import NetConfig
 from vbt_core.sim import ShirtGraspEnv, SimConfig
 
 TINY_MLP = NetConfig(image_size=16, channels=(4,), blocks=(0,), feature_dim=4, hidden_dims=(64, 64))
-TINY_IMAGES = NetConfig(image_size=16, channels=(8, 8), blocks=(0, 1), feature_dim=16, hidden_dims=(32,))
+TINY_IMAGES = NetConfig(image_size=16, channels=(8, 8), blocks=(0, 1), feature_dim=16, hidden_dims=(32,),
+                        stem="patch")  # as the small preset
 
 
 def action(dx: float = 0.0, dy: float = 0.0, dz: float = 0.0, gripper: float = 0.0, terminate: float = 0.0):

@@ -1,5 +1,6 @@
 """Image runs on real ShirtGraspEnv episodes: end to end, exact resume, inference, rollouts."""
 
+import dataclasses
 from collections import deque
 
 import jax
@@ -7,6 +8,7 @@ import numpy as np
 import pytest
 
 from vbt_core.learn import NetConfig, PolicyRunner, TrainConfig, load_model, read_metrics, train
+from vbt_core.learn.encoders import space_to_depth
 from vbt_core.learn.model import Model
 from vbt_core.learn.runner import stack
 from vbt_core.sim import ShirtGraspEnv, SimConfig
@@ -79,9 +81,9 @@ def test_loaded_model_evaluates_q_v_pi_on_raw_batches(episodes, full_run):
     assert np.allclose(same.q(obs, batch["actions"]), model.q(obs, batch["actions"]), atol=1e-6)
 
 
-@pytest.mark.parametrize("algo", ["bc", "awac"])
-def test_bc_and_awac_train_on_images(algo, episodes, tmp_path):
-    config = image_config(algo, steps=2)
+@pytest.mark.parametrize("algo, stem", [("bc", "conv"), ("awac", "patch")])
+def test_bc_and_awac_train_on_images(algo, stem, episodes, tmp_path):
+    config = image_config(algo, steps=2, net=dataclasses.replace(TINY_IMAGES, stem=stem))
     train(config, episodes, tmp_path)
     model = load_model(tmp_path)
     obs = episodes.batch(np.arange(3))["observations"]
@@ -118,6 +120,17 @@ def test_stacking_repeats_the_first_observation_then_slides():
     batch = stack(history)
     assert batch["wrist"].shape == (1, 4, 2, 2, 3) and batch["wrist"][0, :, 0, 0, 0].tolist() == [2, 3, 4, 5]
     assert batch["gripper_closed"].dtype == np.float32 and batch["gripper_closed"][0].tolist() == [0, 1, 0, 1]
+
+
+def test_the_patch_stem_is_a_2x2_stride_2_convolution():
+    x = jax.random.uniform(jax.random.key(0), (3, 8, 6, 12))
+    kernel = jax.random.normal(jax.random.key(1), (2, 2, 12, 5))
+    conv = jax.lax.conv_general_dilated(x, kernel, (2, 2), "VALID", dimension_numbers=("NHWC", "HWIO", "NHWC"))
+    assert np.allclose(space_to_depth(x) @ kernel.reshape(-1, 5), conv, atol=1e-5)
+    with pytest.raises(ValueError, match="net.stem"):
+        NetConfig(stem="vit")
+    with pytest.raises(ValueError, match="even"):
+        NetConfig(image_size=33, stem="patch")
 
 
 def test_bad_config_names_the_field():
