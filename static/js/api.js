@@ -10,9 +10,13 @@ export async function api(path, options = {}) {
   if (token()) headers.Authorization = `Bearer ${token()}`;
   const response = await fetch(`/api${path}`, { ...options, headers });
   const body = response.status === 204 ? null : await response.json();
-  if (!response.ok) throw Object.assign(new Error(body?.detail ?? response.statusText), { status: response.status });
+  if (!response.ok) throw Object.assign(new Error(describe(body?.detail) ?? response.statusText), { status: response.status });
   return body;
 }
+
+// FastAPI's validation errors are a list of {loc, msg}: name each field.
+const describe = (detail) => (Array.isArray(detail)
+  ? detail.map((e) => `${(e.loc || []).slice(1).join(".") || "request"}: ${e.msg}`).join("; ") : detail);
 
 export function row(cells) {
   const tr = document.createElement("tr");

@@ -82,4 +82,24 @@ def test_researcher_sees_agreement_and_disagreements(browser, live_server, store
     row = page.locator("#disagreement-rows tr", has_text="q2: failure")
     row.wait_for()
     assert "q0: success" in row.inner_text() and row.locator("img").count() == 2
+    assert row.get_by_role("button", name="Reopen").count() == 0  # reopening is an admin's
+    page.close()
+
+
+def test_admin_reopens_a_disputed_episode_from_the_quality_page(browser, live_server, store):
+    voters = [live_server.add_user(f"r{i}", "labeler") for i in range(3)]
+    split = store.record(success=False)
+    for voter, success in zip(voters, (False, True, False)):
+        assert live_server.request("POST", f"/api/episodes/{split}/votes", voter, {"success": success})[0] == 201
+    page = log_in(browser, live_server, "/labels-quality.html", live_server.admin_token)
+    page.locator("#quality").wait_for()
+    row = page.locator("#disagreement-rows tr", has_text="r1: success")
+    row.get_by_role("button", name="Reopen").click()  # no reason given
+    page.wait_for_function("document.querySelector('#status').textContent.includes('reason')")
+    assert live_server.request("GET", f"/api/episodes/{split}/label", live_server.admin_token)[1]["decided"]
+    row.locator("input").fill("r1 misread the overhead frame")
+    row.get_by_role("button", name="Reopen").click()
+    row.wait_for(state="detached")
+    label = live_server.request("GET", f"/api/episodes/{split}/label", live_server.admin_token)[1]
+    assert not label["decided"] and page.text_content("#status") == ""
     page.close()
