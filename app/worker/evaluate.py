@@ -15,6 +15,7 @@ from app.db.queries import dataset_episode_ids, get_dataset
 from app.db.recorder import EpisodeRecorder
 from app.worker.loop import JobContext
 from vbt_core.learn import PolicyRunner, load_model
+from vbt_core.protocols.events import ToggleClassifier
 from vbt_core.sim import ShirtGraspEnv, SimConfig
 
 EVALUATOR = "evaluator"
@@ -26,20 +27,27 @@ def assignment(seed: int, num_policies: int, episodes: int) -> np.ndarray:
 
 
 class RecordingEnv:
-    """ShirtGraspEnv that stores every step as it happens, as collection does."""
+    """ShirtGraspEnv that stores every step as it happens, as collection does, with the key
+    events the policy's gripper toggles turn out to be (so Q and V can be read at them)."""
 
     def __init__(self, env: ShirtGraspEnv, recorder: EpisodeRecorder):
         self.env, self.recorder = env, recorder
+        self.events = ToggleClassifier()
 
     def reset(self, seed: int) -> dict:
         obs = self.env.reset(seed=seed)
+        self.events = ToggleClassifier()
         self.recorder.start(EVALUATION_PROTOCOL, EVALUATOR, seed, self.env.config.to_dict(), obs)
         return obs
 
     def step(self, action: dict):
         obs, reward, terminated, truncated, info = self.env.step(action)
+        new = self.events.observe(self.recorder.num_steps, int(action["gripper"]), float(obs["ee_pos"][2]),
+                                  bool(info["grasped"]), float(info["lift_fraction"]))
+        if terminated or truncated:
+            new += self.events.finish()
         self.recorder.record_step(action, reward, terminated, truncated, obs, info, "policy",
-                                  self.env.get_state().physics)
+                                  self.env.get_state().physics, [(e.step, e.kind) for e in new])
         return obs, reward, terminated, truncated, info
 
 

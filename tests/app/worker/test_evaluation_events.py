@@ -1,0 +1,44 @@
+"""Evaluation rollouts store key events as collection does: the scripted VBT operator's play,
+run through the evaluation worker's recording env, leaves the events scripted collection
+stores for the same scene."""
+
+from sqlalchemy import select
+
+from app.collect import collect_scripted
+from app.db.migrate import open_store
+from app.db.models import KeyEvent
+from app.db.recorder import EpisodeRecorder
+from app.worker.evaluate import RecordingEnv
+from vbt_core.protocols.scripted import ScriptedOperator
+from vbt_core.sim import ShirtGraspEnv, SimConfig
+
+SEED = 3
+
+
+def stored_events(sessions, episode_id):
+    with sessions() as session:
+        return [(e.step, e.kind) for e in session.scalars(
+            select(KeyEvent).where(KeyEvent.episode_id == episode_id).order_by(KeyEvent.step))]
+
+
+def test_evaluation_rollouts_store_the_key_events_of_their_gripper_toggles(tmp_path):
+    config = SimConfig(image_height=32, image_width=32)
+    collected = open_store(f"sqlite:///{tmp_path / 'collected.db'}")
+    env = ShirtGraspEnv(config)
+    [(collected_id, result)] = list(collect_scripted(collected, env, "vbt", range(SEED, SEED + 1)))
+
+    evaluated = open_store(f"sqlite:///{tmp_path / 'evaluated.db'}")
+    recorder = EpisodeRecorder(evaluated)
+    recording = RecordingEnv(env, recorder)
+    recording.reset(SEED)
+    for action in ScriptedOperator(SEED).actions("vbt", env):
+        *_, terminated, truncated, info = recording.step(action.to_dict())
+        if terminated or truncated:
+            break
+    evaluated_id = recorder.episode_id
+    recorder.finish("complete", success=info["success"], lift_fraction=info["lift_fraction"])
+    env.close()
+
+    want = stored_events(collected, collected_id)
+    assert {kind for _, kind in want} >= {"missed_grasp", "recovery_open", "successful_grasp"}
+    assert stored_events(evaluated, evaluated_id) == want == [(e.step, e.kind) for e in result.key_events]
