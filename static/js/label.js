@@ -1,11 +1,12 @@
 // The labeler's queue: one episode's final frames at a time; Y / N vote, S skips, L shows the
-// last few frames, R brings skipped episodes back. Nothing here says how an episode was made
+// last few frames, R brings skipped episodes back, C changes one's last vote (until decided). Nothing here says how an episode was made
 // or what anyone else voted: the API does not send it.
 import { $, api, image, login, setImage } from "./api.js";
 
 let current = null; // {episode_id, final, recent}
 let skipped = [];
 let busy = false;
+let lastVote = null; // {episode_id, success}: C turns it around while the episode is undecided
 
 function showTally(tally, remaining) {
   $("tally-votes").textContent = tally.votes;
@@ -48,12 +49,35 @@ async function act(action) {
   }
 }
 
+function showLastVote() {
+  $("last-vote").hidden = !lastVote;
+  if (lastVote) $("last-verdict").textContent = lastVote.success ? "success" : "failure";
+}
+
 const vote = (success) => act(async () => {
   if (!current) return;
   try {
     await api(`/episodes/${current.episode_id}/votes`, { method: "POST", body: JSON.stringify({ success }) });
+    lastVote = { episode_id: current.episode_id, success };
   } catch (error) {
     if (error.status !== 409) throw error; // 409: decided by others meanwhile; just move on
+    lastVote = null;
+  }
+  showLastVote();
+});
+
+const changeVote = () => act(async () => {
+  if (!lastVote) return;
+  const success = !lastVote.success;
+  try {
+    await api(`/episodes/${lastVote.episode_id}/votes`, { method: "PUT", body: JSON.stringify({ success }) });
+    lastVote = { ...lastVote, success };
+  } catch (error) {
+    if (error.status !== 409) throw error;
+    lastVote = null;
+    throw new Error("That episode has been decided meanwhile: its votes are final.");
+  } finally {
+    showLastVote();
   }
 });
 
@@ -81,7 +105,8 @@ async function showRecent() {
   $("recent").hidden = false;
 }
 
-const KEYS = { y: () => vote(true), n: () => vote(false), s: skip, l: showRecent, r: () => skipped.length && review() };
+const KEYS = { y: () => vote(true), n: () => vote(false), s: skip, l: showRecent, r: () => skipped.length && review(),
+  c: changeVote };
 
 document.addEventListener("keydown", (event) => {
   if ($("queue").hidden || event.target.tagName === "INPUT" || event.ctrlKey || event.metaKey || event.altKey) return;
@@ -96,6 +121,7 @@ $("vote-no").addEventListener("click", () => vote(false));
 $("skip").addEventListener("click", skip);
 $("show-recent").addEventListener("click", showRecent);
 $("review").addEventListener("click", review);
+$("change-vote").addEventListener("click", changeVote);
 
 login(async () => {
   $("queue").hidden = false;

@@ -1,6 +1,7 @@
 """A labeler's queue in headless Chromium against `vbt serve`: log in on the labeling page, vote
-with Y and N, skip with S and come back with R, look at the last few frames with L; then a
-researcher reads the agreement figures and the 2-1 disagreements on the quality page."""
+with Y and N, skip with S and come back with R, look at the last few frames with L, change the
+last vote with C; then a researcher reads the agreement figures and the 2-1 disagreements on
+the quality page, and an admin reopens one."""
 
 import sys
 from pathlib import Path
@@ -64,10 +65,14 @@ def test_labeler_votes_with_the_keyboard(browser, live_server, store):
     page.keyboard.press("n")
     wait_ready(page, 3, 0)
     assert page.locator("#tally-failure").inner_text() == "2" and page.locator("#empty").is_visible()
+    assert page.locator("#last-verdict").inner_text() == "failure"
+    page.keyboard.press("c")  # second thoughts on the last one: it was a success
+    page.wait_for_function("document.querySelector('#last-verdict').textContent === 'success'")
+    page.wait_for_function("document.querySelector('#tally-success').textContent === '2'")
 
     stored = store.rows("SELECT v.episode_id, v.success FROM votes v JOIN users u ON u.id = v.labeler_id "
                         "WHERE u.name = 'kb-labeler'")
-    assert sorted(e for e, _ in stored) == ids and sorted(bool(s) for _, s in stored) == [False, False, True]
+    assert sorted(e for e, _ in stored) == ids and sorted(bool(s) for _, s in stored) == [False, True, True]
     page.close()
 
 
