@@ -80,13 +80,14 @@ def bench(config: TrainConfig, seconds: float, source: TransitionDataset) -> dic
     batch = at_image_size(source, config.network.image_size).sample(config.batch_size, rng)  # as `train` does
     agent = create_agent(config, observation_spec(batch["observations"]))
     update = UPDATES[config.algo]
-    flops = update.compiled_flops(agent, batch, config)
+    static = config.learning_part()  # as `train` passes it: training_rate reuses these compiles
+    flops = update.compiled_flops(agent, batch, static)
     device_batch = jax.device_put(batch)
     state = {"agent": agent}
 
     def steps(n):
         for _ in range(n):
-            state["agent"], metrics = update(state["agent"], device_batch, config)
+            state["agent"], metrics = update(state["agent"], device_batch, static)
         jax.block_until_ready(metrics)
 
     steps(3)

@@ -32,7 +32,6 @@ class RecordingEnv:
 
     def __init__(self, env: ShirtGraspEnv, recorder: EpisodeRecorder):
         self.env, self.recorder = env, recorder
-        self.events = ToggleClassifier()
 
     def reset(self, seed: int) -> dict:
         obs = self.env.reset(seed=seed)

@@ -11,7 +11,8 @@ from app.db.jobs import add_checkpoint
 from app.db.queries import get_dataset
 from app.training import train_on_dataset
 from app.worker.loop import JobContext
-from vbt_core.learn import NetConfig, TrainConfig, load_model
+from vbt_core.learn import NetConfig, TrainConfig
+from vbt_core.learn.checkpoint import Checkpoints
 
 LOG_POINTS = 50  # metric records per run, at most (and at least every 100 steps)
 CHECKPOINTS = 10  # checkpoints per run, at most (and at least every 1000 steps)
@@ -46,7 +47,9 @@ def run_training(ctx: JobContext) -> None:
     ctx.check()
     workdir = train_on_dataset(ctx.sessions, ctx.settings.data_dir, params["dataset"], config, version=version,
                                on_metrics=on_metrics)
-    step = load_model(workdir).step
+    checkpoints = Checkpoints(workdir, create=False)
+    step = checkpoints.latest_step()
+    checkpoints.close()
     with ctx.sessions.begin() as session:
         add_checkpoint(session, job.id, params["dataset"], version, config.algo, config.preset, step,
                        str(workdir.resolve()))

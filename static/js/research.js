@@ -48,7 +48,7 @@ async function refreshJobs() {
   }));
   if (watched !== null) await showLosses(watched);
   if (evaluated !== null) await showEvaluation(evaluated);
-  if (jobs.some((j) => j.status === "done") && jobs.length) await refreshCheckpoints();
+  if (jobs.some((j) => j.status === "done")) await refreshCheckpoints();
 }
 
 async function watch(jobId) {
@@ -63,7 +63,6 @@ async function showLosses(jobId) {
   const keys = metrics.length ? Object.keys(metrics[0]).filter((k) => k.endsWith("loss")) : [];
   if (!keys.length) return;
   plot("loss-plot", keys, [metrics.map((m) => m.step), ...keys.map((k) => metrics.map((m) => m[k]))]);
-  $("loss-plot").dataset.points = metrics.length;
 }
 
 $("train-form").addEventListener("submit", async (event) => {
@@ -200,8 +199,7 @@ function barChart(title, groups, series) {
       chart.append(bar);
       if (v.se !== null) {
         const mid = x + (barWidth - 2) / 2;
-        chart.append(svg("line", { x1: mid, x2: mid, y1: y(v.mean - v.se), y2: y(v.mean + v.se), stroke: "#111",
-          class: "whisker" }));
+        chart.append(svg("line", { x1: mid, x2: mid, y1: y(v.mean - v.se), y2: y(v.mean + v.se), stroke: "#111" }));
       }
     });
   });

@@ -59,13 +59,18 @@ def press(page, live_server, episode_id, key, times=1):
         wait_for(lambda: rows(live_server, "SELECT num_steps FROM episodes WHERE id = ?", episode_id)[0][0] > before)
 
 
-def test_vbt_episode_by_keyboard_lands_in_the_store(pages, live_server):
-    token = live_server.add_user("op-browser", "operator")
-    page = open_cockpit(pages, live_server, token)
+def start_recording(new_page, live_server, operator):
+    """A new operator logs in and presses Start: (page, id of the episode being recorded)."""
+    page = open_cockpit(new_page, live_server, live_server.add_user(operator, "operator"))
     page.get_by_text("Logged in as").wait_for()
     page.get_by_role("button", name="Start").click()
     episode_id = wait_for(lambda: rows(live_server, "SELECT e.id FROM episodes e JOIN users u ON u.id = e.operator_id "
-                                                    "WHERE u.name = 'op-browser' AND e.status = 'recording'"))[0][0]
+                                                    "WHERE u.name = ? AND e.status = 'recording'", operator))[0][0]
+    return page, episode_id
+
+
+def test_vbt_episode_by_keyboard_lands_in_the_store(pages, live_server):
+    page, episode_id = start_recording(pages, live_server, "op-browser")
     page.get_by_text("Phase 1 of 3").wait_for()
     page.mouse.click(300, 450)  # focus the 3D view, not a button: Space and Enter would click it
     press(page, live_server, episode_id, "s", 5)  # toward the robot base, clear of the shirt
@@ -96,12 +101,7 @@ GIZMO_Z_ARROW = (543, 228)
 
 
 def test_dragging_the_target_gizmo_up_steps_the_arm_up(pages, live_server):
-    token = live_server.add_user("op-gizmo", "operator")
-    page = open_cockpit(pages, live_server, token)
-    page.get_by_text("Logged in as").wait_for()
-    page.get_by_role("button", name="Start").click()
-    episode_id = wait_for(lambda: rows(live_server, "SELECT e.id FROM episodes e JOIN users u ON u.id = e.operator_id "
-                                                    "WHERE u.name = 'op-gizmo' AND e.status = 'recording'"))[0][0]
+    page, episode_id = start_recording(pages, live_server, "op-gizmo")
     page.wait_for_timeout(5000)  # the arm's meshes load (software WebGL)
     x, y = GIZMO_Z_ARROW
     page.mouse.move(x, y)

@@ -76,11 +76,17 @@ def test_labeler_votes_with_the_keyboard(browser, live_server, store):
     page.close()
 
 
+def split_vote(live_server, store, prefix, success, votes):
+    """An episode three new labelers (prefix0..2) decided with `votes`; returns its id."""
+    episode_id = store.record(success=success)
+    for i, vote in enumerate(votes):
+        voter = live_server.add_user(f"{prefix}{i}", "labeler")
+        assert live_server.request("POST", f"/api/episodes/{episode_id}/votes", voter, {"success": vote})[0] == 201
+    return episode_id
+
+
 def test_researcher_sees_agreement_and_disagreements(browser, live_server, store):
-    voters = [live_server.add_user(f"q{i}", "labeler") for i in range(3)]
-    split = store.record(success=True)
-    for voter, success in zip(voters, (True, True, False)):
-        assert live_server.request("POST", f"/api/episodes/{split}/votes", voter, {"success": success})[0] == 201
+    split_vote(live_server, store, "q", True, (True, True, False))
     page = log_in(browser, live_server, "/labels-quality.html", live_server.add_user("quality-res", "researcher"))
     page.locator("#quality").wait_for()
     assert page.locator("#kappa").inner_text() not in ("", "n/a")
@@ -92,10 +98,7 @@ def test_researcher_sees_agreement_and_disagreements(browser, live_server, store
 
 
 def test_admin_reopens_a_disputed_episode_from_the_quality_page(browser, live_server, store):
-    voters = [live_server.add_user(f"r{i}", "labeler") for i in range(3)]
-    split = store.record(success=False)
-    for voter, success in zip(voters, (False, True, False)):
-        assert live_server.request("POST", f"/api/episodes/{split}/votes", voter, {"success": success})[0] == 201
+    split = split_vote(live_server, store, "r", False, (False, True, False))
     page = log_in(browser, live_server, "/labels-quality.html", live_server.admin_token)
     page.locator("#quality").wait_for()
     row = page.locator("#disagreement-rows tr", has_text="r1: success")

@@ -31,10 +31,6 @@ class Agent:
     def params(self) -> dict:
         return self.state.params
 
-    @property
-    def step(self) -> jax.Array:
-        return self.state.step
-
 
 @partial(jax.jit, static_argnames="config")
 def init_params(config: TrainConfig, obs: dict, key: jax.Array) -> dict:

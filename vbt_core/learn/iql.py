@@ -28,13 +28,13 @@ def loss(params, target_critic, batch, key, config):
     actions = batch["actions"]
 
     target_q = nets.critic.apply(target_critic, fixed, actions).min(0)
-    v_loss, v_info = value_loss(nets, params["value"], features, target_q, config.expectile)
+    v_loss, v_info, v = value_loss(nets, params["value"], features, target_q, config.expectile)
 
     next_v = nets.value.apply(params["value"], next_features)
     td_target = batch["rewards"] + config.gamma * batch["masks"] * next_v
     q_loss, q_info = critic_loss(nets, params["critic"], features, actions, td_target)
 
-    advantages = target_q - nets.value.apply(params["value"], fixed)
+    advantages = target_q - v  # advantage_weights stops the gradient
     weights = advantage_weights(advantages, config.beta, config.max_weight)
     pi_loss, pi_info = actor_loss(nets, params["actor"], fixed, actions, weights)
     return v_loss + q_loss + pi_loss, {**v_info, **q_info, **pi_info, "advantage": advantages.mean()}

@@ -38,6 +38,7 @@ def expectile_loss(diff: jax.Array, expectile: float) -> jax.Array:
 
 
 def value_loss(nets: Networks, params, features, target_q, expectile: float):
+    """Also returns V(s) itself, which IQL's advantages reuse."""
     v = nets.value.apply(params, features)
     loss = expectile_loss(jax.lax.stop_gradient(target_q) - v, expectile).mean()
-    return loss, {"value_loss": loss, "v": v.mean()}
+    return loss, {"value_loss": loss, "v": v.mean()}, v

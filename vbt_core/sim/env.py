@@ -128,7 +128,7 @@ class ShirtGraspEnv:
             "grasp_point": self.physics.grasp_point(),
             "distractors": self.physics.distractor_positions(),
             "ee_pos": self.physics.ee_pos(),
-            "target": self._target.copy(),
+            "target": self.target,
             "finger_opening": self.physics.finger_opening(),
             "grasped": self.physics.shirt_grasped(),
             "lift_fraction": self.physics.lift_fraction(),

@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from tests.app.worker.seed import seed_store, train_params
+from tests.app.worker.seed import seed_store, train_params, vbt
 from tests.conftest import server_env, start_server
 
 BLINDED = ("checkpoint", "policy", "algo", "dataset", "iql", "awac", "protocol", "evaluation", "success\":")
@@ -124,13 +124,11 @@ def test_values_one_per_step_with_key_events(server):
 def test_ab_evaluation_is_blinded_and_scored(server):
     iql = server.request("GET", "/api/checkpoints", server.researcher)[1][0]["id"]
     post_job(server, train_params(20, algo="awac"))
-    subprocess.run([sys.executable, "-m", "app.cli", "worker", "--once"], cwd=server.data_dir.parent,
-                   env=server_env(server), capture_output=True, timeout=300, check=True)
+    vbt(server.data_dir, "worker", "--once")
     awac = server.request("GET", "/api/checkpoints", server.researcher)[1][-1]
     assert awac["algo"] == "awac"
     job = post_job(server, {"kind": "evaluate", "checkpoint_ids": [iql, awac["id"]], "episodes": 3})
-    subprocess.run([sys.executable, "-m", "app.cli", "worker", "--once"], cwd=server.data_dir.parent,
-                   env=server_env(server), capture_output=True, timeout=300, check=True)
+    vbt(server.data_dir, "worker", "--once")
     status, results = server.request("GET", f"/api/evaluations/{job['id']}", server.researcher)
     assert status == 200 and results["status"] == "done" and results["progress"] == 1
     assert sum(r["episodes"] for r in results["results"]) == 3

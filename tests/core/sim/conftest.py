@@ -19,7 +19,7 @@ def drive_to(env, goal, gripper, max_steps=20):
     """Step the tool target straight to `goal` in clipped steps; returns the last info."""
     info = {}
     for _ in range(max_steps):
-        delta = np.clip(np.asarray(goal) - env.privileged()["target"], -0.05, 0.05)
+        delta = np.clip(np.asarray(goal) - env.target, -0.05, 0.05)
         _, _, _, _, info = env.step(act(*delta, gripper=gripper))
         if np.abs(delta).max() < 1e-6:
             break
