@@ -13,8 +13,8 @@ import time
 
 import numpy as np
 
-from vbt_core.protocols import PROTOCOLS
-from vbt_core.protocols.rollout import run_episode
+from vbt_core.protocols import COLLECTION_PROTOCOLS
+from vbt_core.protocols.runner import EpisodeRunner
 from vbt_core.protocols.scripted import ScriptedOperator
 from vbt_core.sim import ShirtGraspEnv, SimConfig
 
@@ -22,16 +22,16 @@ from vbt_core.sim import ShirtGraspEnv, SimConfig
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--seeds", type=int, default=50)
-    parser.add_argument("--protocols", default=",".join(PROTOCOLS))
+    parser.add_argument("--protocols", default=",".join(COLLECTION_PROTOCOLS))
     args = parser.parse_args()
     env = ShirtGraspEnv(SimConfig(image_height=32, image_width=32))
+    runner = EpisodeRunner(env)
     report: dict = {"seeds": args.seeds}
     for protocol in args.protocols.split(","):
         start = time.perf_counter()
         results = []
         for seed in range(args.seeds):
-            operator = ScriptedOperator(seed)
-            results.append(run_episode(env, protocol, seed, lambda e: operator.actions(protocol, e)))
+            results.append(runner.run(protocol, seed, ScriptedOperator(seed).source(protocol, env)))
         report[protocol] = {
             "conformance_rate": float(np.mean([r.conforms for r in results])),
             "success_rate": float(np.mean([r.success for r in results])),

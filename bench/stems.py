@@ -21,7 +21,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from app.collect import collect_scripted
+from app.services.collection import collect_scripted
 from app.db.datasets import create_dataset
 from app.db.loading import load_dataset
 from app.db.migrate import open_store

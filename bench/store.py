@@ -27,7 +27,8 @@ from app.db.datasets import create_dataset
 from app.db.loading import load_dataset
 from app.db.migrate import open_store
 from app.db.recorder import EpisodeRecorder
-from vbt_core.sim import ShirtGraspEnv, SimConfig
+from vbt_core.protocols.runner import StepRecord
+from vbt_core.sim import Action, ShirtGraspEnv, SimConfig
 
 EPISODE_STEPS = 100
 BATCH = 256
@@ -57,17 +58,17 @@ def simulate(config: SimConfig, seeds: int, steps: int) -> tuple[list[dict], lis
 
 def record(sessions, config: SimConfig, observations: list[dict], states: list[np.ndarray],
            total_steps: int) -> float:
-    rec = EpisodeRecorder(sessions)
-    action = {"dx": 0.01, "dy": 0.0, "dz": -0.01, "gripper": 0, "terminate": 0}
+    rec = EpisodeRecorder(sessions, "scripted")
+    action = Action(0.01, 0.0, -0.01, 0, 0)
     info = {"lift_fraction": 0.0, "success": False, "grasped": False}
     start = time.perf_counter()
     for episode in range(total_steps // EPISODE_STEPS):
-        rec.start("vbt", "scripted", episode, config.to_dict(), observations[0])
+        rec.start("vbt", episode, config.to_dict(), observations[0])
         for t in range(EPISODE_STEPS):
             k = (episode * EPISODE_STEPS + t) % len(states)
             last = t == EPISODE_STEPS - 1
-            rec.record_step(action, -0.01, False, last, observations[(k + 1) % len(observations)],
-                            info, "failure", states[k])
+            rec.record(StepRecord(t, action, observations[(k + 1) % len(observations)], -0.01, False, last,
+                                  info, "failure", (), states[k]))
         rec.finish("complete", success=episode % 2 == 0, lift_fraction=0.0)
     return total_steps / (time.perf_counter() - start)
 

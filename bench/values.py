@@ -14,7 +14,8 @@ import time
 import numpy as np
 
 from app.values import PAD_ROWS, batch_values
-from vbt_core.learn import PolicyRunner, TrainConfig, load_model, train
+from vbt_core.learn import PolicyActor, TrainConfig, load_model, train
+from vbt_core.protocols.runner import EpisodeRunner
 from vbt_core.sim import ShirtGraspEnv, SimConfig
 
 
@@ -56,11 +57,11 @@ def main() -> None:
         batch_values(model, batch)
         times.append(time.perf_counter() - start)
     env = ShirtGraspEnv(SimConfig(image_height=args.image_size, image_width=args.image_size))
-    runner = PolicyRunner(model, env)
-    runner.run(seed=10_000, max_steps=2)  # compile act()
+    runner = EpisodeRunner(env)
+    PolicyActor(model)(runner.start("evaluation", 10_000))  # compile act()
     start, steps = time.perf_counter(), 0
     for seed in range(args.rollouts):
-        steps += runner.run(seed=20_000 + seed).num_steps
+        steps += runner.run("evaluation", 20_000 + seed, PolicyActor(model)).num_steps
     elapsed = time.perf_counter() - start
     print(json.dumps({"preset": "small", "image_size": args.image_size, "episode_steps": PAD_ROWS,
                       "qv_first_call_s": round(first, 3), "qv_episode_ms_median": round(1000 * float(np.median(times)), 1),

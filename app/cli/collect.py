@@ -6,9 +6,9 @@ import argparse
 
 from tqdm import tqdm
 
-from app.collect import collect_scripted
+from app.services.collection import collect_scripted
 from app.db.migrate import open_store
-from vbt_core.protocols import PROTOCOLS
+from vbt_core.protocols import COLLECTION_PROTOCOLS
 from vbt_core.sim import ShirtGraspEnv, SimConfig
 
 
@@ -32,7 +32,7 @@ def collect(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("collect", help="record episodes with the scripted operator")
-    parser.add_argument("--protocol", required=True, choices=sorted(PROTOCOLS))
+    parser.add_argument("--protocol", required=True, choices=sorted(COLLECTION_PROTOCOLS))
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--seed", type=int, default=0, help="first scene seed; episode i uses seed+i")
     parser.add_argument("--operator", choices=["scripted"], default="scripted",

@@ -33,9 +33,8 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 from vbt_core.protocols import PROTOCOLS as PROTOCOL_CLASSES
 
 ROLES = ("operator", "labeler", "researcher", "admin")
-# "evaluation": a policy's rollout recorded by an A/B evaluation (no operator protocol).
-EVALUATION_PROTOCOL = "evaluation"
-PROTOCOLS = (*PROTOCOL_CLASSES, EVALUATION_PROTOCOL)
+# The collection protocols, then "evaluation": a policy's rollout in an A/B evaluation.
+PROTOCOLS = tuple(PROTOCOL_CLASSES)
 EPISODE_STATUSES = ("recording", "complete", "discarded", "incomplete")
 FINISHED_STATUSES = ("complete", "discarded")
 LABEL_SOURCES = ("simulator", "operator", "majority")

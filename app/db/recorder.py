@@ -1,19 +1,19 @@
-"""EpisodeRecorder: what the collection loop calls, one small transaction per step.
+"""EpisodeRecorder: the episode runner's sink, one small transaction per step.
 
-Each `record_step` commits step i, frame i + 1 and the episode's step count together, so a
-crash (kill -9 included) loses at most the step in flight and never leaves a step without
-its frame. Frames are encoded before the transaction opens, keeping write locks short.
+Each `record` commits step i, frame i + 1 and the episode's step count together, so a crash
+(kill -9 included) loses at most the step in flight and never leaves a step without its
+frame. Every step is checked against the contract (vbt_core.contract) of the episode's
+simulator config first, so nothing malformed is stored; frames are encoded before the
+transaction opens, keeping write locks short.
 
-    rec = EpisodeRecorder(session_factory)
-    episode_id = rec.start("vbt", "scripted", seed, sim_config, obs)
-    rec.record_step(action, reward, terminated, truncated, obs, info, phase, physics_state)
-    rec.key_event(step, "missed_grasp")
-    rec.finish("complete", success=True, lift_fraction=0.93)
+    rec = EpisodeRecorder(session_factory, operator="scripted")
+    result = EpisodeRunner(env, sink=rec).run("vbt", seed, source)
+    rec.complete(result, operator_success=result.success)
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -24,14 +24,11 @@ from sqlalchemy.orm import Session, sessionmaker
 from app.db.interrupted import mark_interrupted, recorder_tag
 from app.db.models import FINISHED_STATUSES, PROTOCOLS, Episode, Frame, KeyEvent, Step, utcnow
 from app.db.queries import get_or_create_user
+from vbt_core.contract import ACTION_FIELDS, EnvSpec
 from vbt_core.data.codec import decode_physics, encode_physics, encode_png
-from vbt_core.data.episode import ACTION_FIELDS
-from vbt_core.sim.action import parse_action
+from vbt_core.protocols.runner import EpisodeResult, PastStep, StepRecord
 
 __all__ = ["EpisodeRecorder", "frame_row", "mark_interrupted"]
-
-OBS_KEYS = ("wrist", "overhead", "ee_pos", "gripper_closed")
-DEFAULT_MAX_DELTA = 0.05
 
 
 def _jsonable(value: Any) -> Any:
@@ -45,30 +42,16 @@ def _jsonable(value: Any) -> Any:
 
 
 @dataclass(frozen=True)
-class StoredStep:
-    action: dict[str, float]
-    ee_pos: np.ndarray  # after the action
-    info: dict[str, Any]
-
-
-@dataclass(frozen=True)
 class ResumedEpisode:
     protocol: str
     seed: int
-    steps: list[StoredStep]
+    steps: list[PastStep]
     physics: np.ndarray | None  # after the last step
 
 
 def frame_row(episode_id: int, index: int, obs: Mapping[str, Any]) -> dict[str, Any]:
-    """The `frames` row for one observation; ValueError naming a bad or missing key."""
-    missing = [k for k in OBS_KEYS if k not in obs]
-    if missing:
-        raise ValueError(f"obs: missing keys {missing}; expected {list(OBS_KEYS)}")
+    """The `frames` row for one observation (checked against the contract by the caller)."""
     ee = np.asarray(obs["ee_pos"], dtype=np.float64).reshape(-1)
-    if ee.shape != (3,):
-        raise ValueError(f"obs.ee_pos: expected 3 values, got shape {np.shape(obs['ee_pos'])}")
-    if int(obs["gripper_closed"]) not in (0, 1):
-        raise ValueError(f"obs.gripper_closed: expected 0 or 1, got {obs['gripper_closed']!r}")
     return {"episode_id": episode_id, "index": index,
             "wrist": encode_png(np.asarray(obs["wrist"])),
             "overhead": encode_png(np.asarray(obs["overhead"])),
@@ -77,26 +60,28 @@ def frame_row(episode_id: int, index: int, obs: Mapping[str, Any]) -> dict[str, 
 
 
 class EpisodeRecorder:
-    """Records one episode at a time into the store behind `session_factory`."""
+    """Records one episode at a time of `operator` (a user name; a user with role operator
+    is created if there is none) into the store behind `session_factory`."""
 
-    def __init__(self, session_factory: sessionmaker[Session]):
+    def __init__(self, session_factory: sessionmaker[Session], operator: str):
         self._sessions = session_factory
+        self.operator = operator
         self.episode_id: int | None = None
         self.num_steps = 0
         self._ended = False
-        self._max_delta = DEFAULT_MAX_DELTA
+        self._spec: EnvSpec | None = None
 
-    def start(self, protocol: str, operator: str, seed: int, sim_config: dict,
-              obs: Mapping[str, Any]) -> int:
-        """Create the episode (status `recording`) with frame 0; return its id. The operator
-        is a user name; a user with role operator is created if there is none."""
+    def start(self, protocol: str, seed: int, sim_config: dict, observation: Mapping[str, Any]) -> int:
+        """Create the episode (status `recording`) with frame 0; return its id."""
         if self.episode_id is not None:
             raise RuntimeError(f"start: episode {self.episode_id} is still recording; finish() it first")
         if protocol not in PROTOCOLS:
             raise ValueError(f"protocol: expected one of {', '.join(PROTOCOLS)}, got {protocol!r}")
-        frame = frame_row(0, 0, obs)
+        spec = EnvSpec.of(sim_config)
+        spec.check_observation(observation)
+        frame = frame_row(0, 0, observation)
         with self._sessions.begin() as session:
-            user = get_or_create_user(session, operator)
+            user = get_or_create_user(session, self.operator)
             episode = Episode(protocol=protocol, operator_id=user.id, seed=int(seed),
                               sim_config=_jsonable(dict(sim_config)), status="recording",
                               num_steps=0, recorder=recorder_tag())
@@ -104,47 +89,36 @@ class EpisodeRecorder:
             session.flush()
             frame["episode_id"] = episode.id
             session.execute(insert(Frame), [frame])
-        self.episode_id, self.num_steps, self._ended = episode.id, 0, False
-        self._max_delta = float(sim_config.get("max_delta", DEFAULT_MAX_DELTA))
+        self.episode_id, self.num_steps, self._ended, self._spec = episode.id, 0, False, spec
         return episode.id
 
-    def record_step(self, action: Mapping[str, Any], reward: float, terminated: bool,
-                    truncated: bool, obs: Mapping[str, Any], info: Mapping[str, Any],
-                    phase: str, physics_state: np.ndarray,
-                    key_events: Sequence[tuple[int, str]] = ()) -> None:
-        """Store step i (the action, what it earned, the physics state after it), frame i + 1
-        (`obs`, the observation after the action) and the key events this step settled, as
-        (step, kind) pairs, in one transaction."""
-        episode_id = self._recording("record_step")
+    def record(self, step: StepRecord) -> None:
+        """Store step i (the executed action, what it earned, the physics state after it),
+        frame i + 1 (the observation after the action) and the key events this step settled,
+        in one transaction."""
+        episode_id = self._recording("record")
         if self._ended:
-            raise RuntimeError(f"record_step: episode {episode_id} already terminated or truncated")
-        act = parse_action(action)
-        # Keep the displacement the env executed: it clips to +-max_delta.
-        moves = {k: float(np.clip(getattr(act, k), -self._max_delta, self._max_delta))
-                 for k in ("dx", "dy", "dz")}
+            raise RuntimeError(f"record: episode {episode_id} already terminated or truncated")
         index = self.num_steps
-        events = [self._key_event_row(episode_id, step, kind, last=index) for step, kind in key_events]
-        frame = frame_row(episode_id, index + 1, obs)
-        step = {"episode_id": episode_id, "index": index, **act.to_dict(), **moves,
-                "reward": float(reward), "terminal": bool(terminated), "truncated": bool(truncated),
-                "phase": str(phase), "physics": encode_physics(physics_state),
-                "info": _jsonable(dict(info))}
+        if step.index != index:
+            raise ValueError(f"step.index: expected {index} (the next step), got {step.index}")
+        action = self._spec.check_action(step.action)
+        self._spec.check_observation(step.observation)
+        events = [self._key_event_row(episode_id, e.step, e.kind, last=index) for e in step.key_events]
+        frame = frame_row(episode_id, index + 1, step.observation)
+        row = {"episode_id": episode_id, "index": index, **action.to_dict(),
+               "reward": float(step.reward), "terminal": bool(step.terminated),
+               "truncated": bool(step.truncated), "phase": str(step.phase),
+               "physics": encode_physics(step.physics), "info": _jsonable(dict(step.info))}
         with self._sessions.begin() as session:
-            session.execute(insert(Step), [step])
+            session.execute(insert(Step), [row])
             session.execute(insert(Frame), [frame])
             if events:
                 session.execute(insert(KeyEvent), events)
             session.execute(update(Episode).where(Episode.id == episode_id)
                             .values(num_steps=index + 1))
         self.num_steps = index + 1
-        self._ended = bool(terminated or truncated)
-
-    def key_event(self, step: int, kind: str) -> None:
-        """A key event at step index `step`: a step already recorded or the one about to be."""
-        episode_id = self._recording("key_event")
-        row = self._key_event_row(episode_id, step, kind, last=self.num_steps)
-        with self._sessions.begin() as session:
-            session.execute(insert(KeyEvent), [row])
+        self._ended = step.ended
 
     @staticmethod
     def _key_event_row(episode_id: int, step: int, kind: str, last: int) -> dict[str, Any]:
@@ -153,6 +127,11 @@ class EpisodeRecorder:
         if not kind or len(kind) > 32:
             raise ValueError(f"key_event.kind: expected a name of 1..32 characters, got {kind!r}")
         return {"episode_id": episode_id, "step": int(step), "kind": kind}
+
+    def complete(self, result: EpisodeResult, operator_success: bool | None = None) -> None:
+        """End the episode the runner played as `complete`, with the simulator's verdict."""
+        self.finish("complete", success=result.success, lift_fraction=result.lift_fraction,
+                    operator_success=operator_success)
 
     def finish(self, status: str = "complete", success: bool | None = None,
                lift_fraction: float | None = None, operator_success: bool | None = None) -> None:
@@ -178,14 +157,14 @@ class EpisodeRecorder:
                 status="incomplete", ended_at=utcnow(), recorder=None))
         self.episode_id = None
 
-    def resume(self, episode_id: int, operator: str) -> ResumedEpisode:
-        """Take `operator`'s `incomplete` episode back to `recording`; return what it holds."""
+    def resume(self, episode_id: int) -> ResumedEpisode:
+        """Take this operator's `incomplete` episode back to `recording`; return what it holds."""
         if self.episode_id is not None:
             raise RuntimeError(f"resume: episode {self.episode_id} is still recording; finish() it first")
         with self._sessions.begin() as session:
             episode = session.get(Episode, episode_id)
-            if episode is None or episode.operator.name != operator:
-                raise ValueError(f"episode {episode_id}: no such episode of {operator!r}")
+            if episode is None or episode.operator.name != self.operator:
+                raise ValueError(f"episode {episode_id}: no such episode of {self.operator!r}")
             if episode.status != "incomplete":
                 raise ValueError(f"episode {episode_id}: is {episode.status}; only incomplete ones resume")
             rows = session.execute(
@@ -197,9 +176,9 @@ class EpisodeRecorder:
                                   .order_by(Step.index.desc()).limit(1))
             episode.status, episode.ended_at, episode.recorder = "recording", None, recorder_tag()
             protocol, seed, config = episode.protocol, episode.seed, episode.sim_config
-        steps = [StoredStep(dict(zip(ACTION_FIELDS, row[:5])), np.array(row[6:9]), row[5]) for row in rows]
+        steps = [PastStep(dict(zip(ACTION_FIELDS, row[:5])), np.array(row[6:9]), row[5]) for row in rows]
         self.episode_id, self.num_steps, self._ended = episode_id, len(steps), False
-        self._max_delta = float(config.get("max_delta", DEFAULT_MAX_DELTA))
+        self._spec = EnvSpec.of(config)
         return ResumedEpisode(protocol, seed, steps, None if last is None else decode_physics(last))
 
     def _recording(self, what: str) -> int:

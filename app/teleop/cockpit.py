@@ -15,7 +15,7 @@ import viser
 from app.db.models import User
 from app.teleop.scene_view import SceneView
 from app.teleop.session import TeleopSession, View
-from vbt_core.protocols import PROTOCOLS
+from vbt_core.protocols import COLLECTION_PROTOCOLS
 from vbt_core.sim import SimConfig
 
 ROLES_ALLOWED = ("operator", "admin")
@@ -77,7 +77,7 @@ class Cockpit:
         self.wrist = gui.add_image(np.zeros((96, 96, 3), np.uint8), label="wrist camera")
         self.overhead = gui.add_image(np.zeros((96, 96, 3), np.uint8), label="overhead camera")
         with gui.add_folder("Episode"):
-            self.protocol = gui.add_dropdown("Protocol", options=[PROTOCOL_LABELS[p] for p in PROTOCOLS],
+            self.protocol = gui.add_dropdown("Protocol", options=[PROTOCOL_LABELS[p] for p in COLLECTION_PROTOCOLS],
                                              initial_value="VBT")
             self.seed = gui.add_number("Seed", initial_value=0, min=0, step=1)
             gui.add_button("New scene").on_click(lambda _: self._run(lambda s: s.new_scene(int(self.seed.value))))

@@ -18,8 +18,9 @@ from sqlalchemy.orm import Session, sessionmaker
 from app.db.models import Checkpoint
 from app.db.recorder import EpisodeRecorder
 from app.values import episode_values
-from vbt_core.protocols import Guide, Protocol, make_protocol
-from vbt_core.sim import Action, EnvState, ShirtGraspEnv, SimConfig
+from vbt_core.protocols import Guide
+from vbt_core.protocols.runner import EpisodeRunner
+from vbt_core.sim import Action, ShirtGraspEnv, SimConfig
 
 
 @dataclass
@@ -47,8 +48,9 @@ class TeleopSession:
         self.operator = operator
         self.env = ShirtGraspEnv(config or SimConfig())
         self._sessions = sessions
-        self.recorder = EpisodeRecorder(sessions)
-        self.protocol: Protocol | None = None
+        self.recorder = EpisodeRecorder(sessions, operator)
+        self.runner = EpisodeRunner(self.env, sink=self.recorder)
+        self.guided = False  # the runner's protocol guides the operator (from Start to a new scene)
         self.seed = 0
         self.gripper = 0
         self._obs: dict = {}
@@ -66,8 +68,8 @@ class TeleopSession:
             raise RuntimeError("new scene: finish or discard the episode being recorded first")
         self.seed = int(seed) if seed is not None else random.randrange(2**31)
         self._obs = self.env.reset(seed=self.seed)
-        self._info = {"lift_fraction": self.env.privileged()["lift_fraction"], "success": False}
-        self.protocol, self.gripper = None, 0
+        self._info = {"lift_fraction": self.env.physics.lift_fraction(), "success": False}
+        self.guided, self.gripper = False, 0
         self._message = f"New scene {self.seed}. Pick a protocol and press Start."
         return self.view()
 
@@ -75,11 +77,9 @@ class TeleopSession:
         """Start recording `protocol` in the current scene, from where it was drawn."""
         if self.recording:
             raise RuntimeError("start: an episode is already being recorded")
-        self.protocol = make_protocol(protocol)
-        if self.env.step_count:  # the operator moved while previewing: start from the drawn scene
-            self._obs = self.env.reset(seed=self.seed)
-        self.gripper = 0
-        self.recorder.start(protocol, self.operator, self.seed, self.env.config.to_dict(), self._obs)
+        # The operator may have moved while previewing: start from the scene as drawn.
+        self._obs = self.runner.start(protocol, self.seed if self.env.step_count else None)
+        self.guided, self.gripper = True, 0
         self._message = f"Recording episode {self.recorder.episode_id}."
         return self.view()
 
@@ -90,18 +90,15 @@ class TeleopSession:
             return self.view()
         gripper = self.gripper if gripper is None else int(gripper)
         action = Action(dx, dy, dz, gripper, terminate)
-        obs, reward, terminated, truncated, info = self.env.step(action)
-        self._obs, self._info, self.gripper = obs, info, gripper
         if self.recording:
-            new = self.protocol.observe(action.to_dict(), obs, info)
-            if terminated or truncated:
-                new += self.protocol.finish(info["success"])
-            self.recorder.record_step(action.to_dict(), reward, terminated, truncated, obs, info,
-                                      self.protocol.phase_per_step[-1], self.env.get_state().physics,
-                                      [(e.step, e.kind) for e in new])
-            if terminated or truncated:
-                return self._finish(claimed=terminated and info["success"])
-        elif terminated or truncated:
+            step = self.runner.step(action)
+            self._obs, self._info, self.gripper = step.observation, step.info, gripper
+            if step.ended:
+                return self._finish(claimed=step.terminated and step.info["success"])
+            return self.view()
+        self._obs, _, terminated, truncated, self._info = self.env.step(action)
+        self.gripper = gripper
+        if terminated or truncated:
             self._message = "Episode over (not recorded). Press New scene."
         return self.view()
 
@@ -129,21 +126,12 @@ class TeleopSession:
         """Continue an `incomplete` episode of this operator from its last stored step."""
         if self.recording:
             raise RuntimeError("resume: finish or discard the episode being recorded first")
-        resumed = self.recorder.resume(episode_id, self.operator)
+        resumed = self.recorder.resume(episode_id)
         self.seed = resumed.seed
-        self.env.reset(seed=resumed.seed)
-        self.protocol = make_protocol(resumed.protocol)
-        for step in resumed.steps:  # replay the guide over the stored steps
-            self.protocol.observe(step.action, {"ee_pos": step.ee_pos}, step.info)
+        self._obs = self.runner.resume(resumed.protocol, resumed.seed, resumed.steps, resumed.physics)
+        self._info, self.guided = self.runner.info, True
         if resumed.steps:
-            # The tool target is not stored; the tool's position after the last step is within
-            # a few millimetres of it.
-            last = resumed.steps[-1]
-            self.env.set_state(EnvState(resumed.seed, len(resumed.steps), tuple(last.ee_pos),
-                                        int(last.action["gripper"]), resumed.physics))
-            self.gripper = int(last.action["gripper"])
-        self._obs = self.env.observe()
-        self._info = resumed.steps[-1].info if resumed.steps else self._info
+            self.gripper = int(resumed.steps[-1].action["gripper"])
         self._message = f"Resumed episode {episode_id} at step {len(resumed.steps)}."
         return self.view()
 
@@ -154,9 +142,9 @@ class TeleopSession:
     # -- what the cockpit shows ----------------------------------------------------------
     def _finish(self, claimed: bool) -> View:
         episode_id = self.recorder.episode_id
-        conforms = self.protocol.conforms()
-        self.recorder.finish("complete", success=bool(self._info["success"]),
-                             lift_fraction=float(self._info["lift_fraction"]), operator_success=bool(claimed))
+        result = self.runner.result()
+        conforms = result.conforms
+        self.recorder.complete(result, operator_success=bool(claimed))
         verdict = "conforms" if conforms else "does NOT conform"
         self._message = f"Episode {episode_id} saved: it {verdict}. Press New scene for the next one."
         view = self.view(ended=True, conforms=conforms)
@@ -184,7 +172,7 @@ class TeleopSession:
             max_steps=self.env.config.max_steps,
             lift_fraction=float(self._info["lift_fraction"]),
             recording=self.recording,
-            guide=self.protocol.guide() if self.protocol else None,
+            guide=self.runner.protocol.guide() if self.guided else None,
             episode_id=self.recorder.episode_id,
             seed=self.seed,
             message=self._message,

@@ -43,10 +43,10 @@ Handler = Callable[[JobContext], None]
 
 def handlers() -> dict[str, Handler]:
     # Imported here: they pull in JAX and MuJoCo, which `vbt serve` itself never needs.
-    from app.worker.evaluate import run_evaluation
+    from app.worker.evaluate import evaluate_job
     from app.worker.train import run_training
 
-    return {"train": run_training, "evaluate": run_evaluation}
+    return {"train": run_training, "evaluate": evaluate_job}
 
 
 def _orphaned(settings: Settings) -> bool:

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-ACTION_FIELDS = ("dx", "dy", "dz", "gripper", "terminate")
+from vbt_core.contract import ACTION_FIELDS
 
 
 @dataclass(frozen=True)
@@ -44,14 +44,3 @@ class EpisodeArrays:
     @property
     def num_steps(self) -> int:
         return len(self.actions)
-
-
-def episode_rewards(num_steps: int, success: bool, step_reward: float = -0.01,
-                    success_reward: float = 1.0) -> np.ndarray:
-    """The paper's reward from an episode-level label: -0.01 on every transition and +1 more on
-    the final one when the label says success. The label may come from the simulator, the
-    operator's claim or labeler votes; this function does not care which."""
-    rewards = np.full(num_steps, step_reward, dtype=np.float32)
-    if success:
-        rewards[-1] += success_reward
-    return rewards

@@ -13,10 +13,10 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
-from vbt_core.data.episode import EpisodeArrays, episode_rewards
+from vbt_core.contract import OBSERVATION_KEYS, episode_rewards
+from vbt_core.data.episode import EpisodeArrays
 
 FRAME_STACK = 4
-OBSERVATION_KEYS = ("wrist", "overhead", "ee_pos", "gripper_closed")
 
 Batch = dict[str, object]
 """{"observations": {key: array}, "actions": (B, 5), "rewards": (B,), "masks": (B,),

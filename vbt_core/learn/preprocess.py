@@ -10,8 +10,7 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-
-MAX_DELTA = 0.05  # metres: the env clips dx, dy, dz to this
+from vbt_core.contract import MAX_DELTA
 
 
 def is_frames(x) -> bool:

@@ -11,10 +11,11 @@ is after the env has applied its previous action.
 
 from __future__ import annotations
 
-from typing import Iterator
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
+from vbt_core.contract import MAX_DELTA
 from vbt_core.sim import Action, ShirtGraspEnv
 
 # Half-extents (m) of the open gripper's footprint on the table: the fingers open along
@@ -43,9 +44,9 @@ class ScriptedOperator:
             distance = np.linalg.norm(offset)
             if distance < 0.004:
                 return
-            speed = min(distance, self.rng.uniform(0.03, env.config.max_delta))
+            speed = min(distance, self.rng.uniform(0.03, MAX_DELTA))
             step = offset / distance * speed + self.rng.normal(0, 0.002, 3)
-            yield Action(*np.clip(step, -env.config.max_delta, env.config.max_delta), gripper=self.gripper)
+            yield Action(*np.clip(step, -MAX_DELTA, MAX_DELTA), gripper=self.gripper)
 
     def set_gripper(self, closed: int, wait: int = 1) -> Iterator[Action]:
         self.gripper = closed
@@ -152,3 +153,8 @@ class ScriptedOperator:
         if protocol not in scripts:
             raise ValueError(f"protocol: expected one of {sorted(scripts)}, got {protocol!r}")
         return scripts[protocol](env)
+
+    def source(self, protocol: str, env: ShirtGraspEnv) -> Callable[[dict], Action]:
+        """The stream as the episode runner pulls it (it reads the env, not the observation)."""
+        stream = self.actions(protocol, env)
+        return lambda observation: next(stream)

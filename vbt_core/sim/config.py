@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 
+from vbt_core.contract import MAX_DELTA, MAX_STEPS, EnvSpec
 from vbt_core.sim.shirt import ShirtShape
 
 
@@ -16,9 +17,8 @@ class SimConfig:
     timestep: float = 0.005
     substeps: int = 20
     settle_steps: int = 80
-    max_steps: int = 100
-    # Action limits (metres per step) and the box the tool centre point must stay in.
-    max_delta: float = 0.05
+    max_steps: int = MAX_STEPS
+    # The box the tool centre point must stay in (each step's move is clipped by the contract).
     workspace_low: tuple[float, float, float] = (0.25, -0.35, 0.008)
     workspace_high: tuple[float, float, float] = (0.75, 0.35, 0.45)
     start_pos: tuple[float, float, float] = (0.42, 0.0, 0.30)
@@ -39,12 +39,20 @@ class SimConfig:
     def control_dt(self) -> float:
         return self.timestep * self.substeps
 
+    @property
+    def spec(self) -> EnvSpec:
+        """The action and observation contract of this configuration."""
+        return EnvSpec(self.image_height, self.image_width, self.max_steps)
+
     def to_dict(self) -> dict:
         return asdict(self)
 
     @classmethod
     def from_dict(cls, data: dict) -> "SimConfig":
         data = dict(data)
+        # Episodes stored before the contract fixed the step size carry it in their config.
+        if data.pop("max_delta", MAX_DELTA) != MAX_DELTA:
+            raise ValueError(f"max_delta: the contract fixes it at {MAX_DELTA}")
         if isinstance(data.get("shirt"), dict):
             data["shirt"] = ShirtShape(**data["shirt"])
         for key in ("workspace_low", "workspace_high", "start_pos"):

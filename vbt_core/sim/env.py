@@ -13,8 +13,9 @@ from typing import Any
 
 import numpy as np
 
+from vbt_core import contract
+from vbt_core.contract import Action, EnvSpec, parse_action
 from vbt_core.sim import task
-from vbt_core.sim.action import Action, parse_action
 from vbt_core.sim.cameras import Cameras
 from vbt_core.sim.config import SimConfig
 from vbt_core.sim.controller import CartesianController
@@ -46,6 +47,12 @@ class ShirtGraspEnv:
         self._high = np.asarray(self.config.workspace_high)
         self.step_count = 0
         self.done = True
+        self.last_action: Action | None = None  # as executed: displacements clipped
+
+    @property
+    def spec(self) -> EnvSpec:
+        """The action and observation contract this env follows (vbt_core.contract)."""
+        return self.config.spec
 
     # -- episode -----------------------------------------------------------------------
     def reset(self, seed: int) -> dict[str, Any]:
@@ -63,18 +70,19 @@ class ShirtGraspEnv:
         return self.observe()
 
     def step(self, action: Action | dict | Any):
-        """Apply one action: move the target by the clipped displacement, then simulate."""
+        """Apply one action: move the target by the clipped displacement, then simulate.
+        The action as executed (displacements clipped) is `last_action`."""
         if self.done:
             raise RuntimeError("step() called on a finished episode: call reset() first")
         act = parse_action(action)
-        delta = np.array([act.dx, act.dy, act.dz])
-        clipped_delta = np.clip(delta, -self.config.max_delta, self.config.max_delta)
-        wanted = self._target + clipped_delta
+        executed = contract.clip_action(act)
+        wanted = self._target + np.array([executed.dx, executed.dy, executed.dz])
         target = np.clip(wanted, self._low, self._high)
         info: dict[str, Any] = {
-            "action_clipped": bool(np.any(clipped_delta != delta)),
+            "action_clipped": executed != act,
             "ee_clipped": bool(np.any(target != wanted)),
         }
+        self.last_action = executed
         if not act.terminate:
             self._move(target, bool(act.gripper))
         self.step_count += 1
@@ -83,7 +91,7 @@ class ShirtGraspEnv:
         self.done = terminated or truncated
         info.update(task.evaluate(self.physics))
         info["step"] = self.step_count
-        reward = task.reward(self.done, info["success"])
+        reward = contract.reward(self.done, info["success"])
         return self.observe(), reward, terminated, truncated, info
 
     def _move(self, target: np.ndarray, closed: bool) -> None:

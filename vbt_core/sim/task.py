@@ -1,4 +1,5 @@
-"""The shirt-grasping task: start an episode (crumple, settle), observe, reward."""
+"""The shirt-grasping task: start an episode (fold, settle) and judge it; the reward it
+pays is the contract's (vbt_core.contract.reward)."""
 
 from __future__ import annotations
 
@@ -7,9 +8,6 @@ import numpy as np
 from vbt_core.sim import success
 from vbt_core.sim.physics import Physics
 from vbt_core.sim.scene import SHIRT_RADIUS, Fold, SceneSpec
-
-STEP_REWARD = -0.01
-SUCCESS_REWARD = 1.0
 
 
 def fold_offsets(rest: np.ndarray, fold: Fold, spacing: float, layer_gap: float) -> np.ndarray:
@@ -53,11 +51,6 @@ def initialize_episode(physics: Physics, spec: SceneSpec, rest: np.ndarray, spac
     physics.data.qpos[physics.shirt_qpos] += (offsets @ rotation.T).ravel()
     physics.forward()
     physics.step(settle_steps)
-
-
-def reward(ended: bool, succeeded: bool) -> float:
-    """-0.01 on every transition, +1 on the final transition of a successful episode."""
-    return STEP_REWARD + (SUCCESS_REWARD if ended and succeeded else 0.0)
 
 
 def evaluate(physics: Physics) -> dict:

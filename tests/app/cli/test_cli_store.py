@@ -6,12 +6,13 @@ import json
 
 import pytest
 from sqlalchemy import func, select
-from store_helpers import record_synthetic, synthetic_obs
+from store_helpers import SIM_CONFIG, record_synthetic, synthetic_obs, synthetic_step
 
 from app.cli import main
 from app.db.migrate import current_revision, head_revision, open_store
 from app.db.models import Dataset
 from app.db.recorder import EpisodeRecorder
+from vbt_core.protocols.events import KeyEvent
 
 
 def run(capsys, *argv: str):
@@ -30,9 +31,10 @@ def test_db_upgrade_creates_the_default_database_on_a_laptop(tmp_path, monkeypat
 def test_episodes_json(db_url, capsys):
     sessions = open_store(db_url)
     first = record_synthetic(sessions, "vbt", 4, seed=5)
-    rec = EpisodeRecorder(sessions)
-    rec.start("coverage", "scripted", 6, {}, synthetic_obs(6, 0))
-    rec.key_event(0, "missed_grasp")
+    rec = EpisodeRecorder(sessions, "scripted")
+    rec.start("coverage", 6, SIM_CONFIG, synthetic_obs(6, 0))
+    rec.record(synthetic_step(0, {"dx": 0.0, "dy": 0.0, "dz": 0.0, "gripper": 1, "terminate": 0},
+                              synthetic_obs(6, 1), key_events=[KeyEvent(0, "missed_grasp")]))
     code, out = run(capsys, "episodes", "--json")
     assert code == 0
     episodes = json.loads(out)

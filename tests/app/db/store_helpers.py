@@ -8,8 +8,10 @@ from __future__ import annotations
 import numpy as np
 
 from app.db.recorder import EpisodeRecorder
+from vbt_core.protocols.runner import StepRecord
 
 SIZE = 16
+SIM_CONFIG = {"image_height": SIZE, "image_width": SIZE}
 
 
 def synthetic_obs(seed: int, index: int) -> dict:
@@ -20,19 +22,27 @@ def synthetic_obs(seed: int, index: int) -> dict:
             "gripper_closed": index % 2}
 
 
+def synthetic_step(index: int, action, obs: dict, reward: float = -0.01, terminated: bool = False,
+                   truncated: bool = False, info: dict | None = None, phase: str = "failure",
+                   key_events=(), physics: np.ndarray | None = None) -> StepRecord:
+    """A step record as the episode runner hands it to the recorder."""
+    return StepRecord(index, action, obs, reward, terminated, truncated, info or {}, phase, tuple(key_events),
+                      np.zeros(3) if physics is None else physics)
+
+
 def record_synthetic(sessions, protocol: str = "vbt", num_steps: int = 5, seed: int = 0,
                      success: bool = True, operator_success: bool | None = None,
                      terminate: bool = True, operator: str = "scripted") -> int:
-    rec = EpisodeRecorder(sessions)
-    episode_id = rec.start(protocol, operator, seed, {"max_delta": 0.05}, synthetic_obs(seed, 0))
+    rec = EpisodeRecorder(sessions, operator)
+    episode_id = rec.start(protocol, seed, SIM_CONFIG, synthetic_obs(seed, 0))
     for i in range(num_steps):
         last = i == num_steps - 1
         action = {"dx": 0.01, "dy": -0.01, "dz": 0.0, "gripper": i % 2,
                   "terminate": int(last and terminate)}
-        rec.record_step(action, -0.01 + (1.0 if last and success else 0.0), last and terminate,
-                        last and not terminate, synthetic_obs(seed, i + 1),
-                        {"lift_fraction": 0.0, "success": bool(last and success)}, "failure",
-                        np.arange(8, dtype=np.float64) + i)
+        rec.record(synthetic_step(i, action, synthetic_obs(seed, i + 1), -0.01 + (1.0 if last and success else 0.0),
+                                  last and terminate, last and not terminate,
+                                  {"lift_fraction": 0.0, "success": bool(last and success)},
+                                  physics=np.arange(8, dtype=np.float64) + i))
     rec.finish("complete", success=success, lift_fraction=0.9 if success else 0.0,
                operator_success=operator_success)
     return episode_id

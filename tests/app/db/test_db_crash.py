@@ -20,17 +20,18 @@ CHILD = textwrap.dedent("""
     import numpy as np
     from app.db.migrate import open_store
     from app.db.recorder import EpisodeRecorder
+    from vbt_core.protocols.runner import StepRecord
 
     rng = np.random.default_rng(0)
     obs = lambda: {"wrist": rng.integers(0, 255, (32, 32, 3), dtype=np.uint8),
                    "overhead": rng.integers(0, 255, (32, 32, 3), dtype=np.uint8),
                    "ee_pos": np.zeros(3, np.float32), "gripper_closed": 0}
-    rec = EpisodeRecorder(open_store(sys.argv[1]))
-    rec.start("vbt", "scripted", 0, {}, obs())
+    rec = EpisodeRecorder(open_store(sys.argv[1]), "scripted")
+    rec.start("vbt", 0, {"image_height": 32, "image_width": 32}, obs())
     action = {"dx": 0.0, "dy": 0.0, "dz": 0.0, "gripper": 0, "terminate": 0}
     i = 0
     while True:  # never truncates: the parent kills it
-        rec.record_step(action, -0.01, False, False, obs(), {}, "failure", rng.random(2000))
+        rec.record(StepRecord(i, action, obs(), -0.01, False, False, {}, "failure", (), rng.random(2000)))
         print(i, flush=True)
         i += 1
 """)

@@ -14,6 +14,7 @@ from sqlalchemy import text
 
 from app.db.migrate import open_store
 from app.db.recorder import EpisodeRecorder
+from vbt_core.protocols.runner import StepRecord
 
 SIZE = 8
 _seeds = itertools.count(1000)
@@ -38,13 +39,13 @@ def record(sessions, success: bool = True, protocol: str = "vbt", operator: str 
            num_steps: int = 6) -> tuple[int, int]:
     """A complete episode; returns (episode id, seed)."""
     seed = next(_seeds)
-    recorder = EpisodeRecorder(sessions)
-    episode_id = recorder.start(protocol, operator, seed, {"max_delta": 0.05}, obs(seed, 0))
+    recorder = EpisodeRecorder(sessions, operator)
+    episode_id = recorder.start(protocol, seed, {"image_height": SIZE, "image_width": SIZE}, obs(seed, 0))
     for i in range(num_steps):
         last = i == num_steps - 1
-        recorder.record_step({"dx": 0.0, "dy": 0.0, "dz": 0.01, "gripper": 1, "terminate": int(last)},
-                             -0.01 + (1.0 if last and success else 0.0), last, False, obs(seed, i + 1),
-                             {}, "succeed", np.zeros(4))
+        action = {"dx": 0.0, "dy": 0.0, "dz": 0.01, "gripper": 1, "terminate": int(last)}
+        recorder.record(StepRecord(i, action, obs(seed, i + 1), -0.01 + (1.0 if last and success else 0.0),
+                                   last, False, {}, "succeed", (), np.zeros(4)))
     recorder.finish("complete", success=success, lift_fraction=0.9 if success else 0.1)
     return episode_id, seed
 

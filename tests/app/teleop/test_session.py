@@ -68,6 +68,32 @@ def test_interrupted_episode_resumes_where_it_stopped(sessions):
     again.close()
 
 
+def test_the_cockpit_stores_what_collection_stores_for_the_same_play(sessions):
+    """One episode loop: the scripted VBT play, pressed into the cockpit, stores the same
+    actions, phases and key events as scripted collection of that scene."""
+    from app.services.collection import collect_scripted
+    from vbt_core.protocols.scripted import ScriptedOperator
+    from vbt_core.sim import ShirtGraspEnv
+
+    env = ShirtGraspEnv(CONFIG)
+    [(collected_id, result)] = list(collect_scripted(sessions, env, "vbt", range(4, 5)))
+    env.close()
+    session = TeleopSession(sessions, "dana", CONFIG)
+    session.new_scene(4)
+    episode_id = session.start("vbt").episode_id
+    for action in ScriptedOperator(4).actions("vbt", session.env):
+        if session.act(**action.to_dict()).ended:
+            break
+    session.close()
+    _, want_steps, want_events = stored(sessions, collected_id)
+    episode, steps, events = stored(sessions, episode_id)
+    assert episode.status == "complete" and episode.success == result.success
+    assert {k for _, k in want_events} >= {"missed_grasp", "recovery_open", "successful_grasp"}
+    assert events == want_events
+    assert [(s.dx, s.dy, s.dz, s.gripper, s.terminate, s.phase) for s in steps] == \
+        [(s.dx, s.dy, s.dz, s.gripper, s.terminate, s.phase) for s in want_steps]
+
+
 def test_two_sessions_have_separate_simulators(sessions):
     a, b = TeleopSession(sessions, "ann", CONFIG), TeleopSession(sessions, "ben", CONFIG)
     a.new_scene(1)
@@ -83,7 +109,7 @@ def test_two_sessions_have_separate_simulators(sessions):
 
 
 def test_a_saved_episode_shows_the_newest_checkpoints_values(sessions, tmp_path):
-    from app.collect import collect_scripted
+    from app.services.collection import collect_scripted
     from app.db.datasets import create_dataset
     from app.db.models import Checkpoint
     from app.training import train_on_dataset

@@ -1,14 +1,16 @@
 """Evaluation rollouts store key events as collection does: the scripted VBT operator's play,
-run through the evaluation worker's recording env, leaves the events scripted collection
-stores for the same scene."""
+run through the episode loop under the evaluation protocol (as the evaluation service runs a
+policy), leaves the events scripted collection stores for the same scene."""
 
 from sqlalchemy import select
 
-from app.collect import collect_scripted
+from app.services.collection import collect_scripted
 from app.db.migrate import open_store
 from app.db.models import KeyEvent
 from app.db.recorder import EpisodeRecorder
-from app.worker.evaluate import RecordingEnv
+from app.services.evaluation import EVALUATOR
+from vbt_core.protocols import EVALUATION_PROTOCOL
+from vbt_core.protocols.runner import EpisodeRunner
 from vbt_core.protocols.scripted import ScriptedOperator
 from vbt_core.sim import ShirtGraspEnv, SimConfig
 
@@ -28,15 +30,10 @@ def test_evaluation_rollouts_store_the_key_events_of_their_gripper_toggles(tmp_p
     [(collected_id, result)] = list(collect_scripted(collected, env, "vbt", range(SEED, SEED + 1)))
 
     evaluated = open_store(f"sqlite:///{tmp_path / 'evaluated.db'}")
-    recorder = EpisodeRecorder(evaluated)
-    recording = RecordingEnv(env, recorder)
-    recording.reset(SEED)
-    for action in ScriptedOperator(SEED).actions("vbt", env):
-        *_, terminated, truncated, info = recording.step(action.to_dict())
-        if terminated or truncated:
-            break
+    recorder = EpisodeRecorder(evaluated, EVALUATOR)
+    played = EpisodeRunner(env, sink=recorder).run(EVALUATION_PROTOCOL, SEED, ScriptedOperator(SEED).source("vbt", env))
     evaluated_id = recorder.episode_id
-    recorder.finish("complete", success=info["success"], lift_fraction=info["lift_fraction"])
+    recorder.complete(played)
     env.close()
 
     want = stored_events(collected, collected_id)

@@ -17,7 +17,7 @@ from app.db import jobs
 from app.db.migrate import downgrade_database, open_store
 from app.db.models import Job
 from app.settings import Settings
-from app.worker.evaluate import assignment
+from app.services.evaluation import assignment
 from app.worker.loop import run_job
 
 PG = os.environ.get("VBT_TEST_POSTGRES_URL")

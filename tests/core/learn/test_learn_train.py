@@ -7,10 +7,11 @@ import jax
 import numpy as np
 import pytest
 
-from vbt_core.learn import NetConfig, PolicyRunner, TrainConfig, load_model, read_metrics, train
+from vbt_core.learn import NetConfig, PolicyActor, TrainConfig, load_model, read_metrics, train
 from vbt_core.learn.encoders import space_to_depth
 from vbt_core.learn.model import Model
-from vbt_core.learn.runner import stack
+from vbt_core.learn.policy import stack
+from vbt_core.protocols.runner import EpisodeRunner
 from vbt_core.sim import ShirtGraspEnv, SimConfig
 
 from .sources import TINY_IMAGES, scripted_episodes
@@ -95,18 +96,27 @@ def test_bc_and_awac_train_on_images(algo, stem, episodes, tmp_path):
         assert np.isfinite(model.v(obs)).all()
 
 
-def test_policy_runner_stacks_frames_like_training(full_run):
+def test_policy_actor_stacks_frames_like_training(full_run):
     workdir, _ = full_run
     env = ShirtGraspEnv(SimConfig(image_height=FRAME, image_width=FRAME, settle_steps=10))
+    runner = EpisodeRunner(env)
+
+    def play(actor, steps):
+        obs, actions = runner.start("evaluation", 0), []
+        while len(actions) < steps and not env.done:
+            actions.append(actor(obs))
+            obs = runner.step(actions[-1]).observation
+        return actions
+
     try:
         model = load_model(workdir)
-        rollout = PolicyRunner(model, env).run(seed=0, max_steps=2)
-        assert rollout.num_steps == 2 and len(rollout.observations) == 3
-        assert all(a.shape == (5,) and a[3] in (0, 1) for a in rollout.actions)
-        first = PolicyRunner(model, env).run(seed=0, max_steps=1)
-        assert np.allclose(first.actions[0], rollout.actions[0])  # the mode: deterministic
-        sampled = PolicyRunner(model, env, sample=True, seed=1).run(seed=0, max_steps=2)
-        assert 1 <= sampled.num_steps <= 2 and sampled.terminated == (sampled.actions[-1][4] == 1)
+        actions = play(PolicyActor(model), 2)
+        assert len(actions) == 2 and env.step_count == 2
+        assert all(a.gripper in (0, 1) and a.terminate in (0, 1) for a in actions)
+        first = play(PolicyActor(model), 1)
+        assert np.allclose(first[0].to_array(), actions[0].to_array())  # the mode: deterministic
+        sampled = play(PolicyActor(model, sample=True, seed=1), 2)
+        assert 1 <= len(sampled) <= 2 and env.done == (sampled[-1].terminate == 1)
     finally:
         env.close()
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from vbt_core.protocols import make_protocol
-from vbt_core.protocols.rollout import run_episode
+from vbt_core.protocols.runner import EpisodeRunner
 from vbt_core.protocols.scripted import ScriptedOperator
 from vbt_core.sim import ShirtGraspEnv, SimConfig
 
@@ -16,15 +16,20 @@ def env():
     env.close()
 
 
+class Steps:
+    """A sink that keeps the step records."""
+
+    def start(self, protocol, seed, sim_config, observation):
+        self.steps = []
+
+    def record(self, step):
+        self.steps.append(step)
+
+
 def play(env, protocol, seed, script=None):
-    operator = ScriptedOperator(seed)
-    actions = []
-
-    def on_step(action, obs, reward, terminated, truncated, info, phase, new):
-        actions.append(action)
-
-    result = run_episode(env, protocol, seed, lambda e: operator.actions(script or protocol, e), on_step=on_step)
-    return result, actions
+    sink = Steps()
+    result = EpisodeRunner(env, sink).run(protocol, seed, ScriptedOperator(seed).source(script or protocol, env))
+    return result, [step.action for step in sink.steps]
 
 
 def toggles(actions):

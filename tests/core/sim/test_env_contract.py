@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from vbt_core.sim import Action, ShirtGraspEnv, SimConfig
+from vbt_core.contract import ACTION_FIELDS, MAX_DELTA, OBSERVATION_KEYS
+from vbt_core.sim import Action, EnvSpec, ShirtGraspEnv, SimConfig
 
 from .conftest import act
 
@@ -27,6 +28,21 @@ def test_resolution_is_configurable_up_to_the_papers(height, width):
     env.close()
 
 
+def test_the_env_declares_the_contract_it_follows(env):
+    obs = env.reset(seed=0)
+    spec = env.spec
+    assert set(spec.observation_spec()) == set(obs) == set(OBSERVATION_KEYS)
+    for key, declared in spec.observation_spec().items():
+        assert np.shape(obs[key]) == declared.shape, key
+    assert obs["wrist"].dtype.name == spec.observation_spec()["wrist"].dtype
+    spec.check_observation(obs)
+    assert list(spec.action_spec()) == list(ACTION_FIELDS)
+    assert [spec.action_spec()["dx"].minimum, spec.action_spec()["dx"].maximum] == [-MAX_DELTA, MAX_DELTA]
+    with pytest.raises(ValueError, match="obs.overhead"):
+        spec.check_observation({**obs, "overhead": obs["overhead"][:, :10]})
+    assert EnvSpec.of(env.config.to_dict()) == spec == EnvSpec.from_dict(spec.to_dict())
+
+
 def test_displacement_is_clipped_to_5cm(env):
     env.reset(seed=0)
     before = env.privileged()["target"]
@@ -34,6 +50,7 @@ def test_displacement_is_clipped_to_5cm(env):
     after = env.privileged()["target"]
     np.testing.assert_allclose(after - before, [0.05, -0.05, 0.0], atol=1e-9)
     assert info["action_clipped"] and not info["ee_clipped"]
+    assert env.last_action == Action(0.05, -0.05, 0.0), "the action as executed"
     _, _, _, _, info = env.step(act(dx=0.01))
     assert not info["action_clipped"]
     np.testing.assert_allclose(env.privileged()["ee_pos"], env.privileged()["target"], atol=0.01)

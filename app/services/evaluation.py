@@ -1,0 +1,68 @@
+"""Blinded A/B evaluation: episode i of job J runs the policy `assignment[i]` (uniform over
+the named checkpoints, drawn from the job's seed, so a job claimed again makes the same
+choices) in ShirtGraspEnv on scene seed `base_seed + i`. Each rollout goes through the one
+episode loop under the `evaluation` protocol, is stored as an episode of the user
+"evaluator" and queued for labeling with kind "evaluation"; which policy ran lives only in
+`evaluation_episodes`."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from sqlalchemy import select, update
+from sqlalchemy.orm import Session, sessionmaker
+
+from app.db.labels import enqueue
+from app.db.models import Checkpoint, Episode, EvaluationEpisode, LabelRequest
+from app.db.queries import dataset_episode_ids, get_dataset
+from app.db.recorder import EpisodeRecorder
+from vbt_core.learn import PolicyActor, load_model
+from vbt_core.protocols import EVALUATION_PROTOCOL
+from vbt_core.protocols.runner import EpisodeRunner
+from vbt_core.sim import ShirtGraspEnv, SimConfig
+
+EVALUATOR = "evaluator"
+
+
+def assignment(seed: int, num_policies: int, episodes: int) -> np.ndarray:
+    """Which policy (index into the job's checkpoints) runs each episode: uniform, seeded."""
+    return np.random.default_rng(seed).integers(num_policies, size=episodes)
+
+
+def sim_config_of(session: Session, checkpoint: Checkpoint) -> SimConfig:
+    """The simulator the checkpoint's training data came from (camera size above all)."""
+    dataset = get_dataset(session, checkpoint.dataset, checkpoint.dataset_version)
+    first = dataset_episode_ids(session, dataset.id, "train")[0]
+    return SimConfig.from_dict(session.get(Episode, first).sim_config)
+
+
+def run_evaluation(sessions: sessionmaker[Session], job_id: int, params: dict,
+                   on_progress: Callable[[float], None], check: Callable[[], None]) -> None:
+    """Play and store the job's rollouts not stored yet (a job claimed again resumes);
+    `check` raises when the job is no longer this worker's."""
+    ids, episodes = [int(i) for i in params["checkpoint_ids"]], int(params["episodes"])
+    picks = assignment(int(params["seed"]), len(ids), episodes)
+    with sessions() as session:
+        checkpoints = {i: session.get(Checkpoint, i) for i in ids}
+        done = set(session.scalars(select(EvaluationEpisode.index).where(EvaluationEpisode.job_id == job_id)))
+        config = sim_config_of(session, checkpoints[ids[0]])
+    models = {i: load_model(c.path, c.step) for i, c in checkpoints.items()}
+    recorder = EpisodeRecorder(sessions, EVALUATOR)
+    runner = EpisodeRunner(ShirtGraspEnv(config), sink=recorder)
+    for index in range(episodes):
+        if index in done:
+            continue
+        check()
+        checkpoint_id, seed = ids[int(picks[index])], int(params["base_seed"]) + index
+        result = runner.run(EVALUATION_PROTOCOL, seed, PolicyActor(models[checkpoint_id]))
+        episode_id = recorder.episode_id
+        recorder.complete(result)
+        with sessions.begin() as session:
+            session.add(EvaluationEpisode(job_id=job_id, index=index, episode_id=episode_id,
+                                          checkpoint_id=checkpoint_id, seed=seed))
+            enqueue(session, [episode_id], kind="evaluation")
+            # The server's queue refresh may have queued it first, as a collection episode.
+            session.execute(update(LabelRequest).where(LabelRequest.episode_id == episode_id)
+                            .values(kind="evaluation"))
+        on_progress((index + 1) / episodes)
