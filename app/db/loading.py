@@ -15,8 +15,9 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.db.datasets import episode_labels
-from app.db.models import SPLITS, Frame, Step
+from app.db.models import SPLITS, Episode, Frame, Step
 from app.db.queries import dataset_episode_ids, get_dataset
+from vbt_core.contract import EnvSpec
 from vbt_core.data.codec import decode_png
 from vbt_core.data.episode import EpisodeArrays
 from vbt_core.data.transitions import TransitionDataset
@@ -79,10 +80,20 @@ def _assemble(chunk: Sequence[int], steps: list, frames: list, wrist: np.ndarray
     return out
 
 
+def episodes_spec(session: Session, episode_ids: Sequence[int]) -> EnvSpec:
+    """The one contract the episodes were recorded under; ValueError if they differ."""
+    configs = session.scalars(select(Episode.sim_config).where(Episode.id.in_(episode_ids)))
+    specs = {EnvSpec.of(config) for config in configs}
+    if len(specs) != 1:
+        raise ValueError(f"episode_ids: recorded under {len(specs)} different contracts "
+                         f"({sorted(map(str, specs))[:3]}); a dataset needs one")
+    return specs.pop()
+
+
 def load_transitions(session: Session, episode_ids: Sequence[int],
                      labels: Mapping[int, bool]) -> TransitionDataset:
     """Stacked transitions over `episode_ids`, rewarded by `labels` (episode id -> success)."""
-    return TransitionDataset(load_episodes(session, episode_ids), labels)
+    return TransitionDataset(load_episodes(session, episode_ids), labels, episodes_spec(session, episode_ids))
 
 
 def load_dataset(session: Session, name: str, version: int | None = None,

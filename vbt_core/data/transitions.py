@@ -13,7 +13,7 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
-from vbt_core.contract import OBSERVATION_KEYS, episode_rewards
+from vbt_core.contract import OBSERVATION_KEYS, EnvSpec, episode_rewards
 from vbt_core.data.episode import EpisodeArrays
 
 FRAME_STACK = 4
@@ -36,10 +36,13 @@ class TransitionDataset:
     `success` maps episode id -> label (simulator ground truth, operator claim or labeler
     majority: the source is the caller's choice); rewards follow `episode_rewards`.
     `masks` is 0 where the episode terminated at that transition, 1 otherwise (truncation
-    at the step limit is not a terminal state, so it keeps bootstrapping).
+    at the step limit is not a terminal state, so it keeps bootstrapping). `spec` is the
+    contract the episodes were recorded under; training saves it with its checkpoints.
     """
 
-    def __init__(self, episodes: Sequence[EpisodeArrays], success: Mapping[int, bool]):
+    def __init__(self, episodes: Sequence[EpisodeArrays], success: Mapping[int, bool],
+                 spec: EnvSpec | None = None):
+        self.spec = spec
         if not episodes:
             raise ValueError("episodes: need at least one episode")
         missing = [e.episode_id for e in episodes if e.episode_id not in success]

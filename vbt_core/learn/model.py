@@ -16,12 +16,13 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from vbt_core.contract import MAX_DELTA, EnvSpec
 from vbt_core.learn.agent import HEADS
 from vbt_core.learn.checkpoint import Checkpoints
 from vbt_core.learn.config import TrainConfig
 from vbt_core.learn.keys import new_key
 from vbt_core.learn.networks import Networks
-from vbt_core.learn.preprocess import MAX_DELTA, denormalise_actions, normalise_actions, prepare_observations
+from vbt_core.learn.preprocess import denormalise_actions, normalise_actions, prepare_observations
 
 V_SAMPLES = 16  # draws from pi for AWAC's V = E_pi Q
 
@@ -69,8 +70,12 @@ def _act(params, obs, key, config):
 
 
 class Model:
-    def __init__(self, config: TrainConfig, params: dict, step: int = 0):
-        self.config, self.params, self.step = config, params, step
+    def __init__(self, config: TrainConfig, params: dict, step: int = 0, env: EnvSpec | None = None):
+        """env: the contract of the data it learned from (None for data that did not say)."""
+        if env is not None and env.max_delta != MAX_DELTA:
+            raise ValueError(f"env.max_delta: the model scales actions by the contract's {MAX_DELTA}, "
+                             f"its data were recorded with {env.max_delta}")
+        self.config, self.params, self.step, self.env = config, params, step, env
         self._static = config.learning_part()  # runs of different lengths share compiled code
 
     @property
@@ -113,4 +118,6 @@ def load_model(workdir: str | Path, step: int | None = None) -> Model:
         agent, meta = checkpoints.restore(step)
     finally:
         checkpoints.close()
-    return Model(TrainConfig.from_dict(meta["config"]), jax.device_get(agent.params), meta["step"])
+    env = meta.get("env")
+    return Model(TrainConfig.from_dict(meta["config"]), jax.device_get(agent.params), meta["step"],
+                 None if env is None else EnvSpec.from_dict(env))

@@ -52,6 +52,7 @@ def train(config: TrainConfig, source: DataSource, workdir: str | Path, *,
         check_batch(probe)
         spec = observation_spec(probe["observations"])
         agent = create_agent(config, spec)
+    env = getattr(source, "spec", None)  # the contract the data was recorded under, if known
     log = MetricsLog(workdir / "metrics.jsonl", up_to=start)
     update, static = UPDATES[config.algo], config.learning_part()  # runs of any length share compiles
     bar = tqdm(total=config.steps, initial=start, disable=not progress, desc=config.algo, unit="step")
@@ -78,7 +79,7 @@ def train(config: TrainConfig, source: DataSource, workdir: str | Path, *,
                     on_metrics(step, record)
             if step % config.checkpoint_every == 0 or step == config.steps:
                 checkpoints.save(step, agent, {"config": config.to_dict(), "spec": spec, "step": step,
-                                               "sampler": sampler})
+                                               "sampler": sampler, "env": env and env.to_dict()})
     finally:
         batches.close()
         bar.close()

@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 from sqlalchemy import delete, func, select
 from sqlalchemy.exc import IntegrityError
-from store_helpers import record_synthetic
+from store_helpers import SIM_CONFIG, SIZE, record_synthetic
 
 from app.db.datasets import create_dataset, episode_labels
-from app.db.loading import load_dataset, load_episodes
+from app.db.loading import load_dataset, load_episodes, load_transitions
 from app.db.models import Dataset, DatasetEpisode, Episode, Frame, Step
+from vbt_core.contract import EnvSpec
 
 
 @pytest.fixture
@@ -78,6 +79,17 @@ def test_loaded_arrays_match_what_was_recorded(stocked):
     assert episode.gripper_closed.tolist() == [i % 2 for i in range(11)]
     assert episode.terminated.tolist() == [False] * 9 + [True]
     np.testing.assert_allclose(episode.actions[0], [0.01, -0.01, 0.0, 0.0, 0.0])
+
+
+def test_a_loaded_dataset_carries_the_contract_it_was_recorded_under(stocked):
+    with stocked.begin() as session:
+        create_dataset(session, "one", {"success": 1.0}, 50)
+    with stocked() as session:
+        assert load_dataset(session, "one").spec == EnvSpec(SIZE, SIZE)
+        ids = session.scalars(select(Episode.id).order_by(Episode.id).limit(2)).all()
+        session.get(Episode, ids[1]).sim_config = {**SIM_CONFIG, "image_height": 32}
+        with pytest.raises(ValueError, match="2 different contracts"):
+            load_transitions(session, ids, {i: True for i in ids})
 
 
 def test_deleting_is_explicit_and_never_changes_a_dataset(stocked):

@@ -127,5 +127,7 @@ def scripted_episodes(num: int = 2, steps: int = 6, size: int = 32) -> TableSour
     env.close()
     gather = {part: {k: np.stack([o[k] for o in parts[part]]) for k in parts[part][0]}
               for part in ("observations", "next_observations")}
-    return TableSource(gather["observations"], np.stack(parts["actions"]), np.array(parts["rewards"], np.float32),
-                       np.array(parts["masks"], np.float32), gather["next_observations"])
+    source = TableSource(gather["observations"], np.stack(parts["actions"]), np.array(parts["rewards"], np.float32),
+                         np.array(parts["masks"], np.float32), gather["next_observations"])
+    source.spec = env.spec  # the contract it was recorded under, as stored datasets carry it
+    return source

@@ -12,7 +12,7 @@ from vbt_core.learn.encoders import space_to_depth
 from vbt_core.learn.model import Model
 from vbt_core.learn.policy import stack
 from vbt_core.protocols.runner import EpisodeRunner
-from vbt_core.sim import ShirtGraspEnv, SimConfig
+from vbt_core.sim import EnvSpec, ShirtGraspEnv, SimConfig
 
 from .sources import TINY_IMAGES, scripted_episodes
 
@@ -68,6 +68,7 @@ def test_loaded_model_evaluates_q_v_pi_on_raw_batches(episodes, full_run):
     workdir, agent = full_run
     model = load_model(workdir)
     assert model.step == 6 and model.algo == "iql"
+    assert model.env == EnvSpec(FRAME, FRAME), "the checkpoint keeps its data's contract"
     batch = episodes.batch(np.arange(5))
     obs = batch["observations"]
     assert model.q(obs, batch["actions"]).shape == (5,)
