@@ -4,7 +4,7 @@ import dm_pix as pix
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from PIL import Image, ImageFilter
+from PIL import Image, ImageEnhance, ImageFilter
 
 from vbt_core.data import EpisodeArrays, TransitionDataset
 from vbt_core.learn.augment import augment, blur, colour_affine, colour_matrix, mix_colours, warp
@@ -63,8 +63,9 @@ def test_each_augmentation_changes_the_image_alone_and_can_be_turned_off(name):
     o = obs(same_frames=False)
     changed = augment(new_key(1), o, only(name))["wrist"]
     assert np.abs(np.asarray(changed) - np.asarray(o["wrist"])).max() > 1e-3
-    off = dataclasses.replace(AugmentConfig(), **{name: 0})
-    assert off != AugmentConfig()
+    everything_but = dataclasses.replace(AugmentConfig(), **{name: 0})
+    assert not np.array_equal(augment(new_key(1), o, everything_but)["wrist"],
+                              augment(new_key(1), o, AugmentConfig())["wrist"]), f"{name}: 0 did not turn it off"
     assert np.array_equal(augment(new_key(1), o, AugmentConfig.off())["wrist"], o["wrist"])
 
 
@@ -82,6 +83,25 @@ def test_colour_affine_is_dm_pix_brightness_then_contrast_then_the_colour_matrix
     contrasted = pix.adjust_contrast(pix.adjust_brightness(v, 0.07).reshape(12, 10, 12), 1.3).reshape(v.shape)
     affine, offset = colour_affine(v.mean(axis=(0, 1)), 0.07, 1.3, matrix)
     assert np.allclose(mix_colours(v, affine) + offset, mix_colours(contrasted, matrix), atol=1e-5)
+
+
+@pytest.mark.parametrize("factor", [0.7, 1.3])
+def test_saturation_is_pil_colour_enhance(factor):
+    """PIL's ImageEnhance.Color blends with its own luma grey (ITU-R 601: 299, 587, 114)."""
+    image = np.random.default_rng(3).integers(0, 256, (8, 9, 3), np.uint8)
+    theirs = np.asarray(ImageEnhance.Color(Image.fromarray(image)).enhance(factor), np.float32)
+    ours = np.asarray(mix_colours(jnp.asarray(image, jnp.float32), colour_matrix(jnp.float32(factor), 0.0)))
+    assert np.abs(np.clip(ours, 0, 255) - theirs).max() <= 1.5  # PIL rounds its grey and its result
+
+
+def test_hue_turns_about_the_grey_axis():
+    identity, full_turn = colour_matrix(1.0, 0.0), colour_matrix(1.0, 1.0)
+    assert np.allclose(identity, np.eye(3), atol=1e-6) and np.allclose(full_turn, np.eye(3), atol=1e-5)
+    third = np.asarray(colour_matrix(1.0, 1 / 3))
+    assert np.allclose(third @ [1, 0, 0], [0, 1, 0], atol=1e-5)  # a third of a turn: red to green
+    assert np.allclose(third @ [0.4, 0.4, 0.4], [0.4, 0.4, 0.4], atol=1e-6)  # greys stay grey
+    turned = np.asarray(colour_matrix(1.0, 0.1)) @ [0.9, 0.2, 0.1]
+    assert turned.sum() == pytest.approx(1.2, abs=1e-5)  # the grey level is kept
 
 
 def test_crop_is_an_integer_shift_with_edges_repeated():
