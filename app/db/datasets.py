@@ -13,7 +13,7 @@ from collections.abc import Callable, Mapping, Sequence
 from sqlalchemy import select
 from sqlalchemy.orm import InstrumentedAttribute, Session
 
-from app.db.labels import majority_labels
+from app.db.votes import majority_labels
 from app.db.models import Dataset, DatasetEpisode, Episode
 from app.db.queries import isoformat, next_dataset_version
 from vbt_core.data.mixing import EpisodeSummary, plan_dataset

@@ -9,7 +9,7 @@ from collections import defaultdict
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.db.labels import majority_labels
+from app.db.votes import majority_labels
 from app.db.models import Checkpoint, Episode, EvaluationEpisode
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from sqlalchemy import select, update
 
-from app.db.labels import enqueue
+from app.db.label_queue import enqueue
 from app.db.models import EVALUATION_PROTOCOL, Checkpoint, Episode, EvaluationEpisode, LabelRequest
 from app.db.queries import dataset_episode_ids, get_dataset
 from app.db.recorder import EpisodeRecorder

@@ -1,6 +1,6 @@
 """Labeling: the blinded queue and votes for labelers (and operators, on others' episodes);
 labels, quality figures and reopening for researchers and admins. The rules live in
-app.db.labels; these handlers map its refusals to 404 / 403 / 409."""
+app.db.votes; these handlers map its refusals to 404 / 403 / 409."""
 
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -11,7 +11,7 @@ from fastapi import APIRouter, Depends, HTTPException, Path, Query, Response, st
 from app.api.deps import AdminUser, CurrentUser, ResearcherUser, SessionDep, require_role
 from app.api.schemas import (Disagreement, EpisodeLabel, FrameImages, LabelItem, LabelNext, LabelStats, ReopenIn,
                              Tally, VoteIn, VoteOut)
-from app.db import labels
+from app.db import label_quality, label_queue, votes
 from app.db.models import User
 
 router = APIRouter(tags=["labels"])
@@ -25,16 +25,16 @@ READERS = ("researcher", "admin")
 def _rules() -> Iterator[None]:
     try:
         yield
-    except labels.Refused as refused:
+    except votes.Refused as refused:
         raise HTTPException(REFUSAL_STATUS[refused.reason], str(refused)) from None
 
 
 def _images(key: str, back: int) -> FrameImages:
     """Frame URLs by the request's random key: nothing in them about the episode."""
-    return FrameImages(**{camera: f"/api/labels/frames/{key}/{back}/{camera}" for camera in labels.CAMERAS})
+    return FrameImages(**{camera: f"/api/labels/frames/{key}/{back}/{camera}" for camera in label_queue.CAMERAS})
 
 
-def _label_out(label: labels.Label) -> EpisodeLabel:
+def _label_out(label: votes.Label) -> EpisodeLabel:
     return EpisodeLabel(episode_id=label.episode_id, decided=label.decided, success=label.success,
                         votes=label.votes, success_votes=label.success_votes, round=label.round)
 
@@ -43,22 +43,24 @@ def _label_out(label: labels.Label) -> EpisodeLabel:
 def next_episode(session: SessionDep, user: VoterUser,
                  skip: list[int] = Query(default=[], description="episode ids skipped in this sitting")) -> LabelNext:
     """One random episode the caller may still vote on (final frames only), their own tally."""
-    labels.refresh_queue(session)
-    request = labels.next_request(session, user, skip)
+    label_queue.refresh_queue(session)
+    request = label_queue.next_request(session, user, skip)
     item = None
     if request is not None:
-        recent = [_images(request.key, back) for back in range(1, labels.recent_count(session, request) + 1)]
+        recent = [_images(request.key, back)
+                  for back in range(1, label_queue.recent_count(session, request) + 1)]
         item = LabelItem(episode_id=request.episode_id, final=_images(request.key, 0), recent=recent)
-    return LabelNext(item=item, remaining=labels.open_count(session, user), tally=Tally(**labels.tally(session, user)))
+    return LabelNext(item=item, remaining=label_queue.open_count(session, user),
+                     tally=Tally(**votes.tally(session, user)))
 
 
 @router.get("/labels/frames/{key}/{back}/{camera}", response_class=Response,
             responses={200: {"content": {"image/png": {}}}})
 def frame(key: str, camera: Literal["wrist", "overhead"], session: SessionDep, user: CurrentUser,
-          back: int = Path(ge=0, le=labels.RECENT_FRAMES, description="frames before the final one")) -> Response:
+          back: int = Path(ge=0, le=label_queue.RECENT_FRAMES, description="frames before the final one")) -> Response:
     """A frame of a queued episode, for anyone but its own operator (researchers and admins
     always); labelers learn keys only from the queue."""
-    png = labels.queued_frame_png(session, key, camera, back, viewer=None if user.role in READERS else user)
+    png = label_queue.queued_frame_png(session, key, camera, back, viewer=None if user.role in READERS else user)
     if png is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, "frame: not found")
     return Response(png, media_type="image/png", headers={"Cache-Control": "private, max-age=3600"})
@@ -67,25 +69,25 @@ def frame(key: str, camera: Literal["wrist", "overhead"], session: SessionDep, u
 @router.post("/episodes/{episode_id}/votes", response_model=VoteOut, status_code=status.HTTP_201_CREATED)
 def vote(episode_id: int, body: VoteIn, session: SessionDep, user: VoterUser) -> VoteOut:
     """Cast the caller's one vote; 409 if they voted already or three others have."""
-    labels.refresh_queue(session)
+    label_queue.refresh_queue(session)
     with _rules():
-        labels.cast_vote(session, episode_id, user, body.success)
+        votes.cast_vote(session, episode_id, user, body.success)
     session.commit()
-    return VoteOut(episode_id=episode_id, success=body.success, tally=Tally(**labels.tally(session, user)))
+    return VoteOut(episode_id=episode_id, success=body.success, tally=Tally(**votes.tally(session, user)))
 
 
 @router.put("/episodes/{episode_id}/votes", response_model=VoteOut)
 def change_vote(episode_id: int, body: VoteIn, session: SessionDep, user: VoterUser) -> VoteOut:
     """Change the caller's vote; 409 once the episode is decided."""
     with _rules():
-        labels.change_vote(session, episode_id, user, body.success)
+        votes.change_vote(session, episode_id, user, body.success)
     session.commit()
-    return VoteOut(episode_id=episode_id, success=body.success, tally=Tally(**labels.tally(session, user)))
+    return VoteOut(episode_id=episode_id, success=body.success, tally=Tally(**votes.tally(session, user)))
 
 
 @router.get("/episodes/{episode_id}/label", response_model=EpisodeLabel)
 def episode_label(episode_id: int, session: SessionDep, _: ResearcherUser) -> EpisodeLabel:
-    label = labels.episode_label(session, episode_id)
+    label = votes.episode_label(session, episode_id)
     if label is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"episode {episode_id}: not found")
     return _label_out(label)
@@ -95,19 +97,19 @@ def episode_label(episode_id: int, session: SessionDep, _: ResearcherUser) -> Ep
 def reopen(episode_id: int, body: ReopenIn, session: SessionDep, admin: AdminUser) -> EpisodeLabel:
     """Withdraw the episode's votes (kept in the audit trail) and queue it for three new ones."""
     with _rules():
-        label = labels.reopen(session, episode_id, admin, body.reason)
+        label = votes.reopen(session, episode_id, admin, body.reason)
     session.commit()
     return _label_out(label)
 
 
 @router.get("/labels/stats", response_model=LabelStats)
 def stats(session: SessionDep, _: ResearcherUser) -> LabelStats:
-    labels.refresh_queue(session)
-    return LabelStats(**labels.label_stats(session))
+    label_queue.refresh_queue(session)
+    return LabelStats(**label_quality.label_stats(session))
 
 
 @router.get("/labels/disagreements", response_model=list[Disagreement])
 def disagreements(session: SessionDep, _: ResearcherUser) -> list[Disagreement]:
     """Decided episodes whose votes split 2-1."""
     return [Disagreement(**{k: v for k, v in d.items() if k != "key"}, final=_images(d["key"], 0))
-            for d in labels.disagreements(session)]
+            for d in label_quality.disagreements(session)]

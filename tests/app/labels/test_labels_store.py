@@ -11,7 +11,7 @@ from sqlalchemy import inspect, insert, select
 from sqlalchemy.exc import IntegrityError
 
 from app.auth import add_user
-from app.db import labels
+from app.db import label_quality, label_queue, votes
 from app.db.datasets import create_dataset, episode_labels
 from app.db.engine import make_engine
 from app.db.loading import load_dataset
@@ -39,29 +39,29 @@ def labelers(sessions):
 
 def cast(sessions, episode_id, labeler, success):
     with sessions.begin() as session:
-        labels.cast_vote(session, episode_id, labeler, success)
+        votes.cast_vote(session, episode_id, labeler, success)
 
 
 def queued(sessions, **kwargs) -> int:
     episode_id, _ = record(sessions, **kwargs)
     with sessions.begin() as session:
-        labels.enqueue(session, [episode_id])
+        label_queue.enqueue(session, [episode_id])
     return episode_id
 
 
-@pytest.mark.parametrize("votes", list(itertools.product([True, False], repeat=3)))
-def test_majority_of_every_pattern(votes):
-    assert labels.majority(list(votes)) is (sum(votes) >= 2)
-    assert labels.majority(list(votes[:2])) is None
+@pytest.mark.parametrize("ballots", list(itertools.product([True, False], repeat=3)))
+def test_majority_of_every_pattern(ballots):
+    assert votes.majority(list(ballots)) is (sum(ballots) >= 2)
+    assert votes.majority(list(ballots[:2])) is None
 
 
 def test_fleiss_kappa_by_hand():
     # P_i = 1, 1, 1/3, 1/3 -> P = 2/3; p(success) = 1/2 -> Pe = 1/2; kappa = (2/3 - 1/2) / (1/2).
-    assert labels.fleiss_kappa([3, 0, 2, 1]) == pytest.approx(1 / 3)
-    assert labels.fleiss_kappa([3, 0, 0, 3]) == pytest.approx(1.0)
-    assert labels.fleiss_kappa([2, 1]) == pytest.approx(-1 / 3)  # every episode split: worse than chance
-    assert labels.fleiss_kappa([2]) == pytest.approx(-0.5)  # P = 1/3, Pe = 5/9
-    assert labels.fleiss_kappa([3, 3]) is None and labels.fleiss_kappa([]) is None
+    assert label_quality.fleiss_kappa([3, 0, 2, 1]) == pytest.approx(1 / 3)
+    assert label_quality.fleiss_kappa([3, 0, 0, 3]) == pytest.approx(1.0)
+    assert label_quality.fleiss_kappa([2, 1]) == pytest.approx(-1 / 3)  # every episode split: worse than chance
+    assert label_quality.fleiss_kappa([2]) == pytest.approx(-0.5)  # P = 1/3, Pe = 5/9
+    assert label_quality.fleiss_kappa([3, 3]) is None and label_quality.fleiss_kappa([]) is None
 
 
 def test_the_schema_refuses_a_fourth_or_a_second_vote(sessions, labelers):
@@ -73,7 +73,7 @@ def test_the_schema_refuses_a_fourth_or_a_second_vote(sessions, labelers):
                   {"labeler_id": labelers["a"].id, "slot": 1}):
         with pytest.raises(IntegrityError), sessions.begin() as session:
             session.execute(insert(Vote), [{**row, **extra}])
-    with pytest.raises(labels.Refused, match="3 votes"):
+    with pytest.raises(votes.Refused, match="3 votes"):
         cast(sessions, episode_id, labelers["d"], True)
 
 
@@ -81,8 +81,8 @@ def test_rewards_follow_the_majority_label(sessions, labelers):
     """The simulator says success for all four; the labelers say failure for the first two
     (2-1 and 3-0) and success for the third; the fourth is undecided, so not usable."""
     ids = [queued(sessions, success=True, num_steps=5) for _ in range(4)]
-    for episode_id, votes in zip(ids, [(True, False, False), (False, False, False), (True, True, False), (True,)]):
-        for name, success in zip("abc", votes):
+    for episode_id, ballots in zip(ids, [(True, False, False), (False, False, False), (True, True, False), (True,)]):
+        for name, success in zip("abc", ballots):
             cast(sessions, episode_id, labelers[name], success)
     with sessions.begin() as session:
         assert episode_labels(session, ids, "majority") == {ids[0]: False, ids[1]: False, ids[2]: True}
@@ -97,8 +97,8 @@ def test_rewards_follow_the_majority_label(sessions, labelers):
     assert finals == pytest.approx({ids[0]: -0.01, ids[1]: -0.01, ids[2]: 0.99})
     assert all(simulator[i] for i in ids), "the ground truth said otherwise: rewards follow the chosen source"
     assert np.all(data.episode(ids[0])["rewards"][:-1] == np.float32(-0.01))
-    with pytest.raises(labels.Refused, match="majority v1"), sessions.begin() as session:
-        labels.reopen(session, ids[0], labelers["a"], "a dataset relies on it")
+    with pytest.raises(votes.Refused, match="majority v1"), sessions.begin() as session:
+        votes.reopen(session, ids[0], labelers["a"], "a dataset relies on it")
 
 
 def test_labeling_migration_goes_down_and_up_again(tmp_path):
