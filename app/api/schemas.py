@@ -7,14 +7,21 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
-Role = Literal["operator", "labeler", "researcher", "admin"]
+from app.db.models import EPISODE_STATUSES, JOB_KINDS, JOB_STATUSES, ROLES, SPLITS
+
+# The store's enumerations, as OpenAPI enums: their values are listed once, in app.db.models.
+Role = Literal[*ROLES]
+EpisodeStatus = Literal[*EPISODE_STATUSES]
+Split = Literal[*SPLITS]
+JobKind = Literal[*JOB_KINDS]
+JobStatus = Literal[*JOB_STATUSES]
 
 
 class UserOut(BaseModel):
     model_config = ConfigDict(from_attributes=True)
     id: int
     name: str
-    role: str
+    role: Role
     created_at: datetime
 
 
@@ -35,7 +42,7 @@ class KeyEventOut(BaseModel):
 class EpisodeOut(BaseModel):
     id: int
     protocol: str
-    status: str
+    status: EpisodeStatus
     operator: str | None
     seed: int
     num_steps: int
@@ -173,8 +180,8 @@ JobIn = Annotated[TrainJobIn | EvaluateJobIn, Field(discriminator="kind")]
 
 class JobOut(BaseModel):
     id: int
-    kind: str
-    status: Literal["queued", "running", "done", "failed", "cancelled"]
+    kind: JobKind
+    status: JobStatus
     params: dict
     progress: float
     error: str | None
@@ -265,4 +272,4 @@ class ResearchEpisode(BaseModel):
     protocol: str
     num_steps: int
     success: bool | None
-    split: str
+    split: Split

@@ -14,11 +14,10 @@ from sqlalchemy import Select, exists, func, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from app.db.models import VOTES_PER_EPISODE, Episode, LabelRequest, User, Vote
+from app.db.models import CAMERAS, VOTES_PER_EPISODE, Episode, LabelRequest, User, Vote
 from app.db.queries import frame_png
 
 QUEUED_STATUSES = ("complete",)
-CAMERAS = ("wrist", "overhead")
 RECENT_FRAMES = 4  # frames before the final one that a labeler may ask to see
 
 

@@ -40,6 +40,7 @@ EPISODE_STATUSES = ("recording", "complete", "discarded", "incomplete")
 FINISHED_STATUSES = ("complete", "discarded")
 LABEL_SOURCES = ("simulator", "operator", "majority")
 SPLITS = ("train", "heldout")
+CAMERAS = ("wrist", "overhead")  # the image columns of `frames`
 
 # Named constraints: Alembic (batch mode on SQLite included) can only drop what has a name.
 NAMING_CONVENTION = {

@@ -12,7 +12,7 @@ from app.api.deps import AdminUser, CurrentUser, ResearcherUser, SessionDep, req
 from app.api.schemas import (Disagreement, EpisodeLabel, FrameImages, LabelItem, LabelNext, LabelStats, ReopenIn,
                              Tally, VoteIn, VoteOut)
 from app.db import label_quality, label_queue, votes
-from app.db.models import User
+from app.db.models import CAMERAS, User
 
 router = APIRouter(tags=["labels"])
 VoterUser = Annotated[User, Depends(require_role("labeler", "operator"))]
@@ -31,7 +31,7 @@ def _rules() -> Iterator[None]:
 
 def _images(key: str, back: int) -> FrameImages:
     """Frame URLs by the request's random key: nothing in them about the episode."""
-    return FrameImages(**{camera: f"/api/labels/frames/{key}/{back}/{camera}" for camera in label_queue.CAMERAS})
+    return FrameImages(**{camera: f"/api/labels/frames/{key}/{back}/{camera}" for camera in CAMERAS})
 
 
 def _label_out(label: votes.Label) -> EpisodeLabel:
@@ -56,7 +56,7 @@ def next_episode(session: SessionDep, user: VoterUser,
 
 @router.get("/labels/frames/{key}/{back}/{camera}", response_class=Response,
             responses={200: {"content": {"image/png": {}}}})
-def frame(key: str, camera: Literal["wrist", "overhead"], session: SessionDep, user: CurrentUser,
+def frame(key: str, camera: Literal[*CAMERAS], session: SessionDep, user: CurrentUser,
           back: int = Path(ge=0, le=label_queue.RECENT_FRAMES, description="frames before the final one")) -> Response:
     """A frame of a queued episode, for anyone but its own operator (researchers and admins
     always); labelers learn keys only from the queue."""

@@ -3,12 +3,14 @@ episode's frames (researchers only; labelers see frames only through their blind
 
 from __future__ import annotations
 
+from typing import Literal
+
 from fastapi import APIRouter, HTTPException, Path, Query, Response, status
 from sqlalchemy import select
 
 from app.api.deps import ResearcherUser, SessionDep
 from app.api.schemas import ResearchEpisode
-from app.db.models import SPLITS, DatasetEpisode, Episode
+from app.db.models import CAMERAS, SPLITS, DatasetEpisode, Episode
 from app.db.queries import frame_png, get_dataset
 
 router = APIRouter(prefix="/research", tags=["research"])
@@ -34,7 +36,7 @@ def dataset_episodes(name: str, session: SessionDep, _: ResearcherUser,
 @router.get("/episodes/{episode_id}/frames/{index}/{camera}", response_class=Response,
             responses={200: {"content": {"image/png": {}}}})
 def frame(episode_id: int, session: SessionDep, _: ResearcherUser, index: int = Path(ge=0),
-          camera: str = Path(pattern="^(wrist|overhead)$")) -> Response:
+          camera: Literal[*CAMERAS] = Path()) -> Response:
     png = frame_png(session, episode_id, index, camera)
     if png is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"episode {episode_id}: no frame {index}")
