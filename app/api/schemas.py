@@ -1,13 +1,18 @@
-"""Public request and response shapes, kept apart from the table models."""
+"""Public request and response shapes, kept apart from the table models.
+
+Response shapes read table rows by attribute (`from_attributes`): routes return rows, and the
+CLI's `--json` prints `Schema.model_validate(row).model_dump(mode="json")`, so the two cannot
+differ."""
 
 from __future__ import annotations
 
-from datetime import datetime
-from typing import Annotated, Literal
+from datetime import datetime, timezone
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StrictBool
+from pydantic import (AfterValidator, AliasPath, BaseModel, ConfigDict, Field, PlainSerializer, StrictBool,
+                      model_validator)
 
-from app.db.models import EPISODE_STATUSES, JOB_KINDS, JOB_STATUSES, ROLES, SPLITS
+from app.db.models import EPISODE_STATUSES, JOB_KINDS, JOB_STATUSES, LABEL_SOURCES, ROLES, SPLITS, Dataset, Job
 
 # The store's enumerations, as OpenAPI enums: their values are listed once, in app.db.models.
 Role = Literal[*ROLES]
@@ -15,6 +20,16 @@ EpisodeStatus = Literal[*EPISODE_STATUSES]
 Split = Literal[*SPLITS]
 JobKind = Literal[*JOB_KINDS]
 JobStatus = Literal[*JOB_STATUSES]
+LabelSource = Literal[*LABEL_SOURCES]
+
+
+def as_utc(moment: datetime) -> datetime:
+    """SQLite hands back naive datetimes (stored as UTC), PostgreSQL aware ones: all leave aware, in UTC."""
+    return moment.replace(tzinfo=timezone.utc) if moment.tzinfo is None else moment.astimezone(timezone.utc)
+
+
+# Every timestamp shown: ISO 8601 in UTC, with its offset ("+00:00").
+UTCDatetime = Annotated[datetime, AfterValidator(as_utc), PlainSerializer(datetime.isoformat, when_used="json")]
 
 
 class UserOut(BaseModel):
@@ -22,7 +37,7 @@ class UserOut(BaseModel):
     id: int
     name: str
     role: Role
-    created_at: datetime
+    created_at: UTCDatetime
 
 
 class UserCreate(BaseModel):
@@ -35,20 +50,53 @@ class UserCreated(UserOut):
 
 
 class KeyEventOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
     step: int
     kind: str
 
 
 class EpisodeOut(BaseModel):
+    """An episode (`GET /episodes`, `vbt episodes --json`)."""
+    model_config = ConfigDict(from_attributes=True)
     id: int
     protocol: str
+    operator: str = Field(validation_alias=AliasPath("operator", "name"))
     status: EpisodeStatus
-    operator: str | None
-    seed: int
     num_steps: int
-    success: bool | None
+    success: bool | None = Field(description="the simulator's ground truth")
     lift_fraction: float | None
+    operator_success: bool | None = Field(description="what the operator said; null: not asked")
+    seed: int
+    started_at: UTCDatetime
+    ended_at: UTCDatetime | None
     key_events: list[KeyEventOut]
+
+
+class DatasetOut(BaseModel):
+    """A dataset version and how it was drawn (`vbt dataset create|list --json`)."""
+    model_config = ConfigDict(from_attributes=True)
+    id: int
+    name: str
+    version: int
+    label_source: LabelSource
+    created_at: UTCDatetime
+    mix: dict[str, float]
+    steps: int
+    holdout: float
+    seed: int
+    train_episodes: int
+    heldout_episodes: int
+    train_steps: int
+    heldout_steps: int
+    steps_by_protocol: dict[str, int]
+
+    @model_validator(mode="before")
+    @classmethod
+    def _spec_flat(cls, data: Any) -> Any:
+        """The table keeps how the dataset was drawn in one JSON column, `spec`; shown flat."""
+        if isinstance(data, Dataset):
+            return {column.key: getattr(data, column.key) for column in Dataset.__table__.columns} | data.spec
+        return data
 
 
 class Health(BaseModel):
@@ -94,6 +142,7 @@ class VoteOut(BaseModel):
 
 
 class EpisodeLabel(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
     episode_id: int
     decided: bool
     success: bool | None = Field(description="the majority of three votes; null until decided")
@@ -179,6 +228,7 @@ JobIn = Annotated[TrainJobIn | EvaluateJobIn, Field(discriminator="kind")]
 
 
 class JobOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
     id: int
     kind: JobKind
     status: JobStatus
@@ -187,15 +237,22 @@ class JobOut(BaseModel):
     error: str | None
     worker: str | None
     attempt: int
-    checkpoint_id: int | None
+    checkpoint_id: int | None = Field(description="the newest checkpoint the job saved")
     metrics: list[dict] | None = Field(description="train: one record per logged step; null in lists")
-    created_at: str | None
-    started_at: str | None
-    heartbeat_at: str | None
-    finished_at: str | None
+    created_at: UTCDatetime
+    started_at: UTCDatetime | None
+    heartbeat_at: UTCDatetime | None
+    finished_at: UTCDatetime | None
+
+    @classmethod
+    def listed(cls, job: Job) -> JobOut:
+        """`job` as lists show it: metrics null, since they grow with every logged step."""
+        return cls.model_validate({name: None if name == "metrics" else getattr(job, name)
+                                   for name in cls.model_fields})
 
 
 class CheckpointOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
     id: int
     job_id: int | None
     dataset: str
@@ -203,7 +260,7 @@ class CheckpointOut(BaseModel):
     algo: str
     preset: str
     step: int
-    created_at: str | None
+    created_at: UTCDatetime
 
 
 class EpisodeValues(BaseModel):
@@ -268,6 +325,7 @@ class EvaluationResults(BaseModel):
 
 
 class ResearchEpisode(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
     id: int
     protocol: str
     num_steps: int

@@ -8,7 +8,8 @@ from __future__ import annotations
 import argparse
 import json
 
-from app.db.datasets import LABELERS, create_dataset, dataset_to_dict
+from app.api.schemas import DatasetOut
+from app.db.datasets import LABELERS, create_dataset
 from app.db.migrate import open_store
 from app.db.models import PROTOCOLS
 from app.db.queries import list_datasets
@@ -20,8 +21,8 @@ def create(args: argparse.Namespace) -> int:
         mix = parse_mix(args.mix, allowed=PROTOCOLS)
         sessions = open_store()
         with sessions.begin() as session:
-            summary = dataset_to_dict(create_dataset(
-                session, args.name, mix, args.steps, args.holdout, args.seed, args.label_source))
+            dataset = create_dataset(session, args.name, mix, args.steps, args.holdout, args.seed, args.label_source)
+            summary = DatasetOut.model_validate(dataset).model_dump(mode="json")
     except ValueError as error:
         raise SystemExit(f"vbt dataset create: {error}") from None
     if args.json:
@@ -37,7 +38,7 @@ def create(args: argparse.Namespace) -> int:
 def show(args: argparse.Namespace) -> int:
     sessions = open_store()
     with sessions() as session:
-        datasets = [dataset_to_dict(d) for d in list_datasets(session)]
+        datasets = [DatasetOut.model_validate(d).model_dump(mode="json") for d in list_datasets(session)]
     if args.json:
         print(json.dumps(datasets))
         return 0

@@ -5,9 +5,10 @@ from __future__ import annotations
 import argparse
 import json
 
+from app.api.schemas import EpisodeOut
 from app.db.migrate import open_store
 from app.db.models import EPISODE_STATUSES, PROTOCOLS
-from app.db.queries import episode_to_dict, list_episodes
+from app.db.queries import list_episodes
 
 COLUMNS = ("id", "protocol", "status", "num_steps", "success", "lift_fraction", "seed", "operator")
 
@@ -15,7 +16,7 @@ COLUMNS = ("id", "protocol", "status", "num_steps", "success", "lift_fraction", 
 def show(args: argparse.Namespace) -> int:
     sessions = open_store()
     with sessions() as session:
-        episodes = [episode_to_dict(e) for e in
+        episodes = [EpisodeOut.model_validate(e).model_dump(mode="json") for e in
                     list_episodes(session, args.protocol, args.status and [args.status])]
     if args.json:
         print(json.dumps(episodes))

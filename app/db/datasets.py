@@ -13,9 +13,9 @@ from collections.abc import Callable, Mapping, Sequence
 from sqlalchemy import select
 from sqlalchemy.orm import InstrumentedAttribute, Session
 
-from app.db.votes import majority_labels
 from app.db.models import Dataset, DatasetEpisode, Episode
-from app.db.queries import isoformat, next_dataset_version
+from app.db.queries import next_dataset_version
+from app.db.votes import majority_labels
 from vbt_core.data.mixing import EpisodeSummary, plan_dataset
 
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$")
@@ -81,10 +81,3 @@ def create_dataset(session: Session, name: str, mix: Mapping[str, float], steps:
     session.add(dataset)
     session.flush()
     return dataset
-
-
-def dataset_to_dict(dataset: Dataset) -> dict:
-    """The public JSON shape of a dataset (`vbt dataset list --json`)."""
-    return {"id": dataset.id, "name": dataset.name, "version": dataset.version,
-            "label_source": dataset.label_source, "created_at": isoformat(dataset.created_at),
-            **dataset.spec}

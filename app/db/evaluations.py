@@ -9,8 +9,8 @@ from collections import defaultdict
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from app.db.votes import majority_labels
 from app.db.models import Checkpoint, Episode, EvaluationEpisode
+from app.db.votes import majority_labels
 
 
 def rate(successes: list[bool]) -> tuple[float | None, float | None]:

@@ -16,10 +16,9 @@ import socket
 from datetime import datetime, timedelta
 
 from sqlalchemy import and_, func, or_, select, update
-from sqlalchemy.orm import Session, sessionmaker
+from sqlalchemy.orm import Session, defer, sessionmaker
 
 from app.db.models import JOB_KINDS, Checkpoint, Job, utcnow
-from app.db.queries import isoformat
 
 CLAIM_RETRIES = 5
 
@@ -92,7 +91,8 @@ def cancel(session: Session, job_id: int) -> Job | None:
 
 
 def list_jobs(session: Session, kind: str | None = None, limit: int = 100) -> list[Job]:
-    query = select(Job).order_by(Job.id.desc()).limit(limit)
+    """The newest jobs first, their metrics not loaded (lists do not show them)."""
+    query = select(Job).options(defer(Job.metrics)).order_by(Job.id.desc()).limit(limit)
     if kind is not None:
         query = query.where(Job.kind == kind)
     return list(session.scalars(query))
@@ -110,24 +110,6 @@ def add_checkpoint(session: Session, job_id: int | None, dataset: str, version: 
     return found
 
 
-def job_checkpoint_id(session: Session, job_id: int) -> int | None:
-    return session.scalar(select(func.max(Checkpoint.id)).where(Checkpoint.job_id == job_id))
-
-
 def list_checkpoints(session: Session) -> list[Checkpoint]:
     return list(session.scalars(select(Checkpoint).order_by(Checkpoint.id)))
 
-
-def job_to_dict(session: Session, job: Job, with_metrics: bool = True) -> dict:
-    return {"id": job.id, "kind": job.kind, "status": job.status, "params": job.params,
-            "progress": job.progress, "error": job.error, "worker": job.worker, "attempt": job.attempt,
-            "checkpoint_id": job_checkpoint_id(session, job.id),
-            "metrics": (job.metrics or []) if with_metrics else None,
-            "created_at": isoformat(job.created_at), "started_at": isoformat(job.started_at),
-            "heartbeat_at": isoformat(job.heartbeat_at), "finished_at": isoformat(job.finished_at)}
-
-
-def checkpoint_to_dict(checkpoint: Checkpoint) -> dict:
-    return {"id": checkpoint.id, "job_id": checkpoint.job_id, "dataset": checkpoint.dataset,
-            "dataset_version": checkpoint.dataset_version, "algo": checkpoint.algo, "preset": checkpoint.preset,
-            "step": checkpoint.step, "created_at": isoformat(checkpoint.created_at)}

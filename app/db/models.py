@@ -27,8 +27,10 @@ from sqlalchemy import (
     MetaData,
     String,
     UniqueConstraint,
+    func,
+    select,
 )
-from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
+from sqlalchemy.orm import DeclarativeBase, Mapped, column_property, mapped_column, relationship
 
 from vbt_core.protocols import PROTOCOLS as PROTOCOL_CLASSES
 
@@ -292,6 +294,12 @@ class Checkpoint(Base):
     step: Mapped[int] = mapped_column(Integer)
     path: Mapped[str] = mapped_column(String(1024))
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+# A job's checkpoint, the newest it saved: a subquery of the job's own SELECT, so a list of
+# jobs is one query.
+Job.checkpoint_id = column_property(select(func.max(Checkpoint.id)).where(Checkpoint.job_id == Job.id)
+                                    .correlate_except(Checkpoint).scalar_subquery())
 
 
 class EvaluationEpisode(Base):

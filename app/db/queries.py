@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from datetime import datetime, timezone
 
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session, selectinload
@@ -34,31 +33,6 @@ def list_episodes(session: Session, protocol: str | None = None,
     if statuses is not None:
         query = query.where(Episode.status.in_(statuses))
     return list(session.scalars(query))
-
-
-def isoformat(moment: datetime | None) -> str | None:
-    """ISO 8601 in UTC; SQLite hands back naive datetimes (stored as UTC), PostgreSQL aware ones."""
-    if moment is None:
-        return None
-    return (moment if moment.tzinfo else moment.replace(tzinfo=timezone.utc)).isoformat()
-
-
-def episode_to_dict(episode: Episode) -> dict:
-    """The public JSON shape of an episode (`vbt episodes --json`)."""
-    return {
-        "id": episode.id,
-        "protocol": episode.protocol,
-        "operator": episode.operator.name,
-        "status": episode.status,
-        "num_steps": episode.num_steps,
-        "success": episode.success,
-        "lift_fraction": episode.lift_fraction,
-        "operator_success": episode.operator_success,
-        "seed": episode.seed,
-        "started_at": isoformat(episode.started_at),
-        "ended_at": isoformat(episode.ended_at),
-        "key_events": [{"step": e.step, "kind": e.kind} for e in episode.key_events],
-    }
 
 
 def next_dataset_version(session: Session, name: str) -> int:

@@ -6,7 +6,7 @@ from fastapi import APIRouter, HTTPException, Query, status
 
 from app.api.deps import ResearcherUser, SessionDep
 from app.api.schemas import CheckpointOut, EpisodeValues, KeyStepSummary, QHistograms
-from app.db.jobs import checkpoint_to_dict, list_checkpoints
+from app.db.jobs import list_checkpoints
 from app.db.models import Checkpoint
 from app import values
 
@@ -32,7 +32,7 @@ def _computed(compute):
 
 @router.get("", response_model=list[CheckpointOut])
 def list_(session: SessionDep, _: ResearcherUser):
-    return [checkpoint_to_dict(c) for c in list_checkpoints(session)]
+    return list_checkpoints(session)
 
 
 @router.get("/{checkpoint_id}/values", response_model=EpisodeValues)

@@ -3,7 +3,7 @@ from fastapi import APIRouter, HTTPException, Query, status
 from app.api.deps import CurrentUser, SessionDep
 from app.api.schemas import EpisodeOut
 from app.db.models import EPISODE_STATUSES, PROTOCOLS, Episode
-from app.db.queries import episode_to_dict, list_episodes
+from app.db.queries import list_episodes
 
 router = APIRouter(prefix="/episodes", tags=["episodes"])
 READERS = ("researcher", "admin")
@@ -26,7 +26,7 @@ def episodes(session: SessionDep, user: CurrentUser,
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY,
                             f"status: expected one of {', '.join(EPISODE_STATUSES)}")
     found = list_episodes(session, protocol, [status_] if status_ else None)
-    return [episode_to_dict(e) for e in found if _visible(user, e)]
+    return [e for e in found if _visible(user, e)]
 
 
 @router.get("/{episode_id}", response_model=EpisodeOut)
@@ -34,4 +34,4 @@ def episode(episode_id: int, session: SessionDep, user: CurrentUser):
     found = session.get(Episode, episode_id)
     if found is None or not _visible(user, found):
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"episode {episode_id}: not found")
-    return episode_to_dict(found)
+    return found

@@ -45,7 +45,7 @@ def _params(session, body) -> dict:
 def create(body: JobIn, session: SessionDep, user: ResearcherUser):
     job = jobs.create_job(session, body.kind, _params(session, body), user.id)
     session.commit()
-    return jobs.job_to_dict(session, job)
+    return job
 
 
 @router.get("", response_model=list[JobOut])
@@ -53,7 +53,7 @@ def list_(session: SessionDep, _: ResearcherUser,
           kind: str | None = Query(None, description=f"one of {', '.join(JOB_KINDS)}")):
     if kind is not None and kind not in JOB_KINDS:
         raise _unprocessable(f"kind: expected one of {', '.join(JOB_KINDS)}")
-    return [jobs.job_to_dict(session, j, with_metrics=False) for j in jobs.list_jobs(session, kind)]
+    return [JobOut.listed(j) for j in jobs.list_jobs(session, kind)]
 
 
 @router.get("/{job_id}", response_model=JobOut)
@@ -61,7 +61,7 @@ def get(job_id: int, session: SessionDep, _: ResearcherUser):
     job = session.get(Job, job_id)
     if job is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"job {job_id}: not found")
-    return jobs.job_to_dict(session, job)
+    return job
 
 
 @router.post("/{job_id}/cancel", response_model=JobOut)
@@ -70,4 +70,4 @@ def cancel(job_id: int, session: SessionDep, _: ResearcherUser):
     if job is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"job {job_id}: not found")
     session.commit()
-    return jobs.job_to_dict(session, job)
+    return job

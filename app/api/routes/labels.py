@@ -34,11 +34,6 @@ def _images(key: str, back: int) -> FrameImages:
     return FrameImages(**{camera: f"/api/labels/frames/{key}/{back}/{camera}" for camera in CAMERAS})
 
 
-def _label_out(label: votes.Label) -> EpisodeLabel:
-    return EpisodeLabel(episode_id=label.episode_id, decided=label.decided, success=label.success,
-                        votes=label.votes, success_votes=label.success_votes, round=label.round)
-
-
 @router.get("/labels/next", response_model=LabelNext)
 def next_episode(session: SessionDep, user: VoterUser,
                  skip: list[int] = Query(default=[], description="episode ids skipped in this sitting")) -> LabelNext:
@@ -90,7 +85,7 @@ def episode_label(episode_id: int, session: SessionDep, _: ResearcherUser) -> Ep
     label = votes.episode_label(session, episode_id)
     if label is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"episode {episode_id}: not found")
-    return _label_out(label)
+    return EpisodeLabel.model_validate(label)
 
 
 @router.post("/episodes/{episode_id}/label/reopen", response_model=EpisodeLabel)
@@ -99,7 +94,7 @@ def reopen(episode_id: int, body: ReopenIn, session: SessionDep, admin: AdminUse
     with _rules():
         label = votes.reopen(session, episode_id, admin, body.reason)
     session.commit()
-    return _label_out(label)
+    return EpisodeLabel.model_validate(label)
 
 
 @router.get("/labels/stats", response_model=LabelStats)

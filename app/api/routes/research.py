@@ -25,12 +25,12 @@ def dataset_episodes(name: str, session: SessionDep, _: ResearcherUser,
         dataset = get_dataset(session, name, version)
     except LookupError as error:
         raise HTTPException(status.HTTP_404_NOT_FOUND, str(error).strip("'\"")) from None
-    query = (select(Episode, DatasetEpisode.split).join(DatasetEpisode, DatasetEpisode.episode_id == Episode.id)
+    query = (select(Episode.id, Episode.protocol, Episode.num_steps, Episode.success, DatasetEpisode.split)
+             .join(DatasetEpisode, DatasetEpisode.episode_id == Episode.id)
              .where(DatasetEpisode.dataset_id == dataset.id).order_by(Episode.id))
     if split is not None:
         query = query.where(DatasetEpisode.split == split)
-    return [{"id": e.id, "protocol": e.protocol, "num_steps": e.num_steps, "success": e.success, "split": s}
-            for e, s in session.execute(query)]
+    return session.execute(query).all()
 
 
 @router.get("/episodes/{episode_id}/frames/{index}/{camera}", response_class=Response,
