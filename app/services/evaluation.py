@@ -13,7 +13,7 @@ import numpy as np
 from sqlalchemy import select, update
 from sqlalchemy.orm import Session, sessionmaker
 
-from app.db.labels import enqueue
+from app.db.label_queue import enqueue
 from app.db.models import Checkpoint, Episode, EvaluationEpisode, LabelRequest
 from app.db.queries import dataset_episode_ids, get_dataset
 from app.db.recorder import EpisodeRecorder
