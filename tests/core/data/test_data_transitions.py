@@ -61,11 +61,12 @@ def test_rewards_and_masks_come_from_labels_and_termination():
 
 def test_sampling_is_seeded_and_covers_the_dataset():
     data = TransitionDataset([make_episode(i, 4) for i in range(1, 4)], {i: False for i in range(1, 4)})
-    a = data.sample(64, np.random.default_rng(7))
-    b = data.sample(64, np.random.default_rng(7))
+    a = data.sample(256, np.random.default_rng(7))
+    b = data.sample(256, np.random.default_rng(7))
     np.testing.assert_array_equal(a["observations"]["wrist"], b["observations"]["wrist"])
-    frames = {10 * e + t for e in (1, 2, 3) for t in range(4)}
-    assert set(a["observations"]["wrist"][:, -1, 0, 0, 0].tolist()) <= frames
+    assert not np.array_equal(data.sample(256, np.random.default_rng(8))["observations"]["wrist"], a["observations"]["wrist"])
+    frames = {10 * e + t for e in (1, 2, 3) for t in range(4)}  # every o_t of every episode
+    assert set(a["observations"]["wrist"][:, -1, 0, 0, 0].tolist()) == frames
     with pytest.raises(ValueError, match="batch_size"):
         data.sample(0, np.random.default_rng(0))
 

@@ -12,6 +12,8 @@ from vbt_core.learn.encoders import space_to_depth
 from vbt_core.learn.model import Model
 from vbt_core.learn.policy import stack
 from vbt_core.protocols.runner import EpisodeRunner
+from vbt_core.contract import OBSERVATION_KEYS
+from vbt_core.data import EpisodeArrays, TransitionDataset
 from vbt_core.sim import EnvSpec, ShirtGraspEnv, SimConfig
 
 from .sources import TINY_IMAGES, scripted_episodes
@@ -98,25 +100,33 @@ def test_bc_and_awac_train_on_images(algo, stem, episodes, tmp_path):
 
 
 def test_policy_actor_stacks_frames_like_training(full_run):
+    """What the policy sees at each step is the dataset's stacked observation of that step."""
     workdir, _ = full_run
     env = ShirtGraspEnv(SimConfig(image_height=FRAME, image_width=FRAME, settle_steps=10))
     runner = EpisodeRunner(env)
 
     def play(actor, steps):
-        obs, actions = runner.start("evaluation", 0), []
+        obs, actions, seen, inputs = runner.start("evaluation", 0), [], [], []
         while len(actions) < steps and not env.done:
+            seen.append(obs)
             actions.append(actor(obs))
+            inputs.append(stack(actor.history))
             obs = runner.step(actions[-1]).observation
-        return actions
+        return actions, seen + [obs], inputs
 
     try:
         model = load_model(workdir)
-        actions = play(PolicyActor(model), 2)
-        assert len(actions) == 2 and env.step_count == 2
+        actions, seen, inputs = play(PolicyActor(model), 6)
+        assert len(actions) == 6 and env.step_count == 6
         assert all(a.gripper in (0, 1) and a.terminate in (0, 1) for a in actions)
-        first = play(PolicyActor(model), 1)
+        episode = EpisodeArrays(1, *(np.stack([o[k] for o in seen]) for k in OBSERVATION_KEYS),
+                                np.stack([a.to_array() for a in actions]), np.zeros(6, bool), np.zeros(6, bool))
+        stored = TransitionDataset([episode], {1: False}).episode(1)["observations"]
+        for key in OBSERVATION_KEYS:
+            assert np.array_equal(np.concatenate([i[key] for i in inputs]), stored[key]), key
+        first, _, _ = play(PolicyActor(model), 1)
         assert np.allclose(first[0].to_array(), actions[0].to_array())  # the mode: deterministic
-        sampled = play(PolicyActor(model, sample=True, seed=1), 2)
+        sampled, _, _ = play(PolicyActor(model, sample=True, seed=1), 2)
         assert 1 <= len(sampled) <= 2 and env.done == (sampled[-1].terminate == 1)
     finally:
         env.close()

@@ -1,10 +1,12 @@
 """The shirt mesh, its folds and the success rule."""
 
+import colorsys
+
 import numpy as np
 import pytest
 
 from vbt_core.sim import ShirtGraspEnv, SimConfig, success
-from vbt_core.sim.scene import FOLDS, Fold
+from vbt_core.sim.scene import FOLDS, Fold, draw_scene
 from vbt_core.sim.shirt import ShirtShape, shirt_mesh
 from vbt_core.sim.task import fold_offsets
 
@@ -50,3 +52,21 @@ def test_lift_fraction_counts_vertices_above_the_clearance():
     assert not success.is_success(0.8), "more than 80% is needed"
     vertices[8, 2] = 1.0
     assert success.is_success(success.lift_fraction(vertices, table_z=0.0))
+
+
+def test_scenes_hold_0_to_4_distractors_of_any_colour_but_blue():
+    config = SimConfig(image_height=16, image_width=16)
+    counts = []
+    for seed in range(60):
+        scene = draw_scene(seed, config)
+        counts.append(len(scene.distractors))
+        for d in scene.distractors:
+            hue = colorsys.rgb_to_hsv(*d.rgba[:3])[0] * 360
+            saturation = colorsys.rgb_to_hsv(*d.rgba[:3])[1]
+            assert not (190 <= hue <= 260 and saturation > 0.2), f"seed {seed}: a blue distractor {d.rgba}"
+    assert min(counts) == 0 and max(counts) == config.max_distractors == 4
+    assert set(counts) == {0, 1, 2, 3, 4}
+    env = ShirtGraspEnv(config)
+    env.reset(seed=int(np.argmax(counts)))
+    assert len(env.privileged()["distractors"]) == 4, "every drawn distractor is in the physics"
+    env.close()

@@ -1,0 +1,54 @@
+"""What the README says the command line does, run as a user runs it: `vbt users add|list`,
+`vbt collect --seed`, `vbt episodes --status`; tokens are stored only as hashes."""
+
+from __future__ import annotations
+
+import json
+
+from sqlalchemy import select, text
+from store_helpers import SIM_CONFIG, record_synthetic, synthetic_obs
+
+from app.auth import authenticate, hash_token
+from app.cli import main
+from app.db.migrate import open_store
+from app.db.models import Episode, User
+from app.db.recorder import EpisodeRecorder
+
+
+def run(capsys, *argv: str) -> tuple[int, str]:
+    code = main(list(argv))
+    return code, capsys.readouterr().out
+
+
+def test_users_add_prints_a_token_that_is_stored_only_as_its_hash(db_url, capsys):
+    code, out = run(capsys, "users", "add", "ada", "--role", "labeler")
+    token = out.strip().splitlines()[-1]
+    assert code == 0 and len(token) >= 32
+    run(capsys, "users", "add", "bob", "--role", "researcher")
+    _, listing = run(capsys, "users", "list")
+    assert [line.split()[1:] for line in listing.strip().splitlines()] == [["ada", "labeler"], ["bob", "researcher"]]
+    sessions = open_store(db_url)
+    with sessions() as session:
+        assert authenticate(session, token).name == "ada"
+        assert authenticate(session, token[:-1] + ("a" if token[-1] != "a" else "b")) is None
+        assert session.scalar(select(User.token_hash).where(User.name == "ada")) == hash_token(token)
+        dump = str(session.execute(text("SELECT * FROM users")).all())
+    assert token not in dump and token not in listing
+
+
+def test_collect_seed_names_the_scenes_and_episodes_status_filters(db_url, capsys):
+    code, out = run(capsys, "collect", "--protocol", "success", "--episodes", "2", "--seed", "40",
+                    "--image-size", "16")
+    assert code == 0 and "stored 2 success episodes" in out
+    sessions = open_store(db_url)
+    recorder = EpisodeRecorder(sessions, "scripted")
+    recorder.start("vbt", 7, SIM_CONFIG, synthetic_obs(7, 0))
+    recorder.interrupt()  # an episode left incomplete
+    record_synthetic(sessions, "vbt", 3, seed=8)
+    with sessions() as session:
+        seeds = session.scalars(select(Episode.seed).where(Episode.protocol == "success").order_by(Episode.id)).all()
+    assert seeds == [40, 41]
+    _, out = run(capsys, "episodes", "--status", "incomplete", "--json")
+    assert [(e["seed"], e["status"]) for e in json.loads(out)] == [(7, "incomplete")]
+    _, out = run(capsys, "episodes", "--status", "complete", "--json")
+    assert sorted(e["seed"] for e in json.loads(out)) == [8, 40, 41]
