@@ -3,6 +3,13 @@ the wrong role, users created by the admin (API) and from the shell (CLI)."""
 
 import stat
 
+import numpy as np
+
+from app.db.migrate import open_store
+from app.db.recorder import EpisodeRecorder
+from vbt_core.contract import Action
+from vbt_core.protocols.runner import StepRecord
+
 
 def test_health_is_open(live_server):
     status, body = live_server.request("GET", "/api/health")
@@ -52,11 +59,27 @@ def test_cli_adds_a_user_and_prints_the_token_last(live_server):
     assert result.returncode != 0 and "already exists" in result.stderr
 
 
+def record_for(live_server, operator: str) -> int:
+    """A one-step episode of `operator`, written straight into the server's store."""
+    frame = {"wrist": np.zeros((16, 16, 3), np.uint8), "overhead": np.zeros((16, 16, 3), np.uint8),
+             "ee_pos": np.zeros(3, np.float32), "gripper_closed": 0}
+    recorder = EpisodeRecorder(open_store(live_server.database_url), operator)
+    episode_id = recorder.start("vbt", 0, {"image_height": 16, "image_width": 16}, frame)
+    recorder.record(StepRecord(0, Action(terminate=1), frame, -0.01, True, False, {}, "failure", (), np.zeros(3)))
+    recorder.finish("complete", success=False, lift_fraction=0.0)
+    return episode_id
+
+
 def test_operators_see_their_own_episodes_only(live_server):
     result = live_server.vbt("collect", "--protocol", "success", "--episodes", "1", "--image-size", "32")
     assert result.returncode == 0, result.stderr
     operator = live_server.add_user("op-b", "operator")
     assert live_server.request("GET", "/api/episodes", operator)[1] == []
+    mine, theirs = record_for(live_server, "op-b"), record_for(live_server, "op-c")
+    status, seen = live_server.request("GET", "/api/episodes", operator)
+    assert status == 200 and [(e["id"], e["operator"]) for e in seen] == [(mine, "op-b")]
+    assert live_server.request("GET", f"/api/episodes/{mine}", operator)[0] == 200
+    assert live_server.request("GET", f"/api/episodes/{theirs}", operator)[0] == 404
     status, episodes = live_server.request("GET", "/api/episodes", live_server.admin_token)
-    assert status == 200 and len(episodes) == 1 and episodes[0]["operator"] == "scripted"
+    assert status == 200 and [e["operator"] for e in episodes] == ["scripted", "op-b", "op-c"]
     assert live_server.request("GET", f"/api/episodes/{episodes[0]['id']}", operator)[0] == 404

@@ -10,6 +10,8 @@ import urllib.request
 import pytest
 from label_helpers import frame_value, png_value
 
+from app.db.label_quality import fleiss_kappa
+
 PATTERNS = list(itertools.product([True, False], repeat=3))
 
 
@@ -163,7 +165,10 @@ def test_operator_never_sees_own_frames_and_keys_are_needed(live_server, store, 
     key = store.scalar("SELECT key FROM label_requests WHERE episode_id = :e", e=own)
     assert live_server.request("GET", f"/api/labels/frames/{key}/0/wrist", people["op-own"])[0] == 404
     assert live_server.request("GET", f"/api/labels/frames/{key}/0/wrist")[0] == 401
-    assert png_value(get_png(live_server, people["res"], f"/api/labels/frames/{key}/0/wrist")) >= 0
+    seed, steps = store.rows("SELECT seed, num_steps FROM episodes WHERE id = :e", e=own)[0]
+    assert png_value(get_png(live_server, people["res"], f"/api/labels/frames/{key}/0/wrist")) == frame_value(seed, steps)
+    assert png_value(get_png(live_server, people["res"], f"/api/labels/frames/{key}/2/overhead")) == \
+        255 - frame_value(seed, steps - 2)
 
 
 def test_tally_skip_and_stats(live_server, store, people):
@@ -182,7 +187,12 @@ def test_tally_skip_and_stats(live_server, store, people):
     assert third["tally"] == {"votes": 2, "success": 0, "failure": 2} and third["remaining"] == remaining - 2
     status, stats = live_server.request("GET", "/api/labels/stats", people["res"])
     assert status == 200 and stats["decided"] >= 2 and stats["unanimous"] + stats["split"] == stats["decided"]
-    assert -1 <= stats["fleiss_kappa"] <= 1 and 0 <= stats["majority_vs_simulator"] <= 1
+    decided = store.rows("SELECT v.episode_id, SUM(CASE WHEN v.success THEN 1 ELSE 0 END), e.success FROM votes v "
+                         "JOIN episodes e ON e.id = v.episode_id GROUP BY v.episode_id, e.success HAVING COUNT(*) = 3")
+    assert stats["decided"] == len(decided)
+    assert stats["fleiss_kappa"] == pytest.approx(fleiss_kappa([int(n) for _, n, _ in decided]))
+    agree = [(n >= 2) == bool(truth) for _, n, truth in decided]
+    assert stats["majority_vs_simulator"] == pytest.approx(sum(agree) / len(agree))
     mine = next(row for row in stats["labelers"] if row["labeler"] == "fresh")
     assert mine == {"labeler": "fresh", "votes": 2, "decided_votes": 2, "agreement_with_majority": 0.5,
                     "agreement_with_simulator": 0.5}
