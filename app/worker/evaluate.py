@@ -13,7 +13,7 @@ from app.db.labels import enqueue
 from app.db.models import EVALUATION_PROTOCOL, Checkpoint, Episode, EvaluationEpisode, LabelRequest
 from app.db.queries import dataset_episode_ids, get_dataset
 from app.db.recorder import EpisodeRecorder
-from app.worker.loop import JobContext
+from app.worker.context import JobContext
 from vbt_core.learn import PolicyRunner, load_model
 from vbt_core.protocols.events import ToggleClassifier
 from vbt_core.sim import ShirtGraspEnv, SimConfig

@@ -1,6 +1,5 @@
-"""`vbt worker`'s loop: claim a job, run its handler with a heartbeat thread beside it, record
-how it ended. A handler reports through `JobContext.report`, which raises `JobLost` once the
-job is no longer this claim's (cancelled, or re-claimed after a stall), so it stops at once."""
+"""`vbt worker`'s loop: claim a job, run its handler (context.py says what it is handed) with
+a heartbeat thread beside it, record how it ended."""
 
 from __future__ import annotations
 
@@ -9,36 +8,13 @@ import signal
 import threading
 import time
 import traceback
-from collections.abc import Callable
 
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.db.jobs import claim, finish, touch, worker_tag
 from app.db.models import Job
 from app.settings import Settings
-
-
-class JobLost(Exception):
-    """The job was cancelled or taken over: stop without writing to it."""
-
-
-class JobContext:
-    def __init__(self, sessions: sessionmaker[Session], settings: Settings, job: Job):
-        self.sessions, self.settings, self.job = sessions, settings, job
-        self.lost = threading.Event()
-
-    def report(self, **values) -> None:
-        """Write progress or metrics (with a heartbeat); JobLost if the job is not ours any more."""
-        if self.lost.is_set() or not touch(self.sessions, self.job, **values):
-            self.lost.set()
-            raise JobLost(f"job {self.job.id}: no longer ours")
-
-    def check(self) -> None:
-        if self.lost.is_set():
-            raise JobLost(f"job {self.job.id}: no longer ours")
-
-
-Handler = Callable[[JobContext], None]
+from app.worker.context import Handler, JobContext, JobLost
 
 
 def handlers() -> dict[str, Handler]:

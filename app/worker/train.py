@@ -10,7 +10,7 @@ from __future__ import annotations
 from app.db.jobs import add_checkpoint
 from app.db.queries import get_dataset
 from app.training import train_on_dataset
-from app.worker.loop import JobContext
+from app.worker.context import JobContext
 from vbt_core.learn import NetConfig, TrainConfig
 from vbt_core.learn.checkpoint import Checkpoints
 
