@@ -25,10 +25,9 @@ from app.collect import collect_scripted
 from app.db.datasets import create_dataset
 from app.db.loading import load_dataset
 from app.db.migrate import open_store
-from vbt_core.learn import NetConfig, TrainConfig, load_model, train
+from vbt_core.learn import ALGORITHMS, NetConfig, TrainConfig, load_model, train
 from vbt_core.learn.agent import create_agent
 from vbt_core.learn.source import at_image_size, observation_spec
-from vbt_core.learn.updates import UPDATES
 from vbt_core.sim import ShirtGraspEnv, SimConfig
 
 
@@ -49,7 +48,7 @@ def interleaved_rates(data, windows: int = 12, steps: int = 20) -> dict:
         for stem, config in configs.items():
             start = time.perf_counter()
             for _ in range(steps):
-                agents[stem], metrics = UPDATES["iql"](agents[stem], batch, config.learning_part())
+                agents[stem], metrics = ALGORITHMS["iql"].update(agents[stem], batch, config.learning_part())
             jax.block_until_ready(metrics)
             if window:  # the first window compiles
                 rates[stem].append(steps / (time.perf_counter() - start))

@@ -29,10 +29,10 @@ import numpy as np
 
 from vbt_core.data import EpisodeArrays, TransitionDataset
 from vbt_core.learn.agent import create_agent
-from vbt_core.learn.config import ALGOS, AugmentConfig, TrainConfig
+from vbt_core.learn.algorithms import ALGORITHMS
+from vbt_core.learn.config import AugmentConfig, TrainConfig
 from vbt_core.learn.source import at_image_size, observation_spec
 from vbt_core.learn.train import train
-from vbt_core.learn.updates import UPDATES
 
 STORED_SIZE = 96
 
@@ -79,7 +79,7 @@ def bench(config: TrainConfig, seconds: float, source: TransitionDataset) -> dic
     rng = np.random.default_rng(0)
     batch = at_image_size(source, config.network.image_size).sample(config.batch_size, rng)  # as `train` does
     agent = create_agent(config, observation_spec(batch["observations"]))
-    update = UPDATES[config.algo]
+    update = ALGORITHMS[config.algo].update
     static = config.learning_part()  # as `train` passes it: training_rate reuses these compiles
     flops = update.compiled_flops(agent, batch, static)
     device_batch = jax.device_put(batch)
@@ -115,7 +115,7 @@ def main() -> None:
     parser.add_argument("--preset", default="small")
     parser.add_argument("--batch-size", type=int, default=64)
     parser.add_argument("--seconds", type=float, default=4.0)
-    parser.add_argument("--algos", default=",".join(ALGOS))
+    parser.add_argument("--algos", default=",".join(ALGORITHMS))
     args = parser.parse_args()
     source, peak = random_dataset(), peak_gflops()
     net = TrainConfig(preset=args.preset).network

@@ -7,7 +7,7 @@ import argparse
 from app.db.migrate import open_store
 from app.settings import get_settings
 from app.training import train_on_dataset
-from vbt_core.learn import ALGOS, PRESETS, TrainConfig
+from vbt_core.learn import ALGORITHMS, PRESETS, TrainConfig
 
 
 def run(args: argparse.Namespace) -> int:
@@ -35,7 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("train", help="train BC, AWAC or IQL on a stored dataset")
     parser.add_argument("--dataset", required=True)
     parser.add_argument("--version", type=int, help="dataset version (default: the latest)")
-    parser.add_argument("--algo", required=True, choices=ALGOS)
+    parser.add_argument("--algo", required=True, choices=tuple(ALGORITHMS))
     parser.add_argument("--preset", default="small", choices=sorted(PRESETS))
     parser.add_argument("--steps", type=int, default=10_000)
     parser.add_argument("--seed", type=int, default=0)

@@ -7,13 +7,14 @@
 `source` is any DataSource (source.py): `sample(batch_size, rng)` and `__len__`.
 """
 
-from vbt_core.learn.config import ALGOS, PRESETS, AugmentConfig, NetConfig, TrainConfig
+from vbt_core.learn.algorithms import ALGORITHMS
+from vbt_core.learn.config import PRESETS, AugmentConfig, NetConfig, TrainConfig
 from vbt_core.learn.model import Model, load_model
 from vbt_core.learn.runner import PolicyRunner, Rollout
 from vbt_core.learn.source import Batch, DataSource
 from vbt_core.learn.train import read_metrics, train
 
 __all__ = [
-    "ALGOS", "PRESETS", "AugmentConfig", "Batch", "DataSource", "Model", "NetConfig", "PolicyRunner",
+    "ALGORITHMS", "PRESETS", "AugmentConfig", "Batch", "DataSource", "Model", "NetConfig", "PolicyRunner",
     "Rollout", "TrainConfig", "load_model", "read_metrics", "train",
 ]

@@ -12,14 +12,12 @@ import jax
 import optax
 from flax.training.train_state import TrainState
 
+from vbt_core.learn.algorithms import ALGORITHMS
 from vbt_core.learn.config import TrainConfig
 from vbt_core.learn.keys import new_key, pack
 from vbt_core.learn.networks import Networks
 from vbt_core.learn.preprocess import prepare_observations
 from vbt_core.learn.source import example_observations
-
-HEADS = {"bc": ("actor",), "awac": ("actor", "critic"), "iql": ("actor", "critic", "value")}
-
 
 @flax.struct.dataclass
 class Agent:
@@ -42,7 +40,7 @@ def init_params(config: TrainConfig, obs: dict, key: jax.Array) -> dict:
     params = {"encoder": nets.encoder.init(keys["encoder"], obs)}
     features = nets.encoder.apply(params["encoder"], obs)
     heads = {"actor": (features,), "critic": (features, jax.numpy.zeros((1, 5))), "value": (features,)}
-    for name in HEADS[config.algo]:
+    for name in ALGORITHMS[config.algo].heads:
         params[name] = getattr(nets, name).init(keys[name], *heads[name])
     return params
 

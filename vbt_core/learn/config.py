@@ -14,7 +14,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, fields, replace
 
-ALGOS = ("bc", "awac", "iql")
+from vbt_core.learn.algorithms import ALGORITHMS
+
 STEMS = ("conv", "patch")
 
 
@@ -112,8 +113,8 @@ class TrainConfig:
     keep_checkpoints: int = 2
 
     def __post_init__(self) -> None:
-        if self.algo not in ALGOS:
-            raise ValueError(f"algo: expected one of {ALGOS}, got {self.algo!r}")
+        if self.algo not in ALGORITHMS:
+            raise ValueError(f"algo: expected one of {tuple(ALGORITHMS)}, got {self.algo!r}")
         if self.preset not in PRESETS:
             raise ValueError(f"preset: expected one of {tuple(PRESETS)}, got {self.preset!r}")
         for name in ("steps", "batch_size", "awac_samples", "log_every", "checkpoint_every",

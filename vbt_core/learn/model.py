@@ -16,7 +16,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
-from vbt_core.learn.agent import HEADS
+from vbt_core.learn.algorithms import ALGORITHMS
 from vbt_core.learn.checkpoint import Checkpoints
 from vbt_core.learn.config import TrainConfig
 from vbt_core.learn.keys import new_key
@@ -78,7 +78,7 @@ class Model:
         return self.config.algo
 
     def _needs(self, head: str, what: str) -> None:
-        if head not in HEADS[self.algo]:
+        if head not in ALGORITHMS[self.algo].heads:
             raise ValueError(f"{what}: this checkpoint was trained with {self.algo}, which learns no {head}")
 
     def q(self, obs: dict, actions: np.ndarray) -> np.ndarray:

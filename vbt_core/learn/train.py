@@ -22,11 +22,11 @@ import numpy as np
 from tqdm import tqdm
 
 from vbt_core.learn.agent import Agent, create_agent
+from vbt_core.learn.algorithms import ALGORITHMS
 from vbt_core.learn.checkpoint import Checkpoints
 from vbt_core.learn.config import TrainConfig
 from vbt_core.learn.prefetch import Prefetch
 from vbt_core.learn.source import DataSource, at_image_size, check_batch, observation_spec
-from vbt_core.learn.updates import UPDATES
 
 MetricsCallback = Callable[[int, dict], None]
 
@@ -53,7 +53,7 @@ def train(config: TrainConfig, source: DataSource, workdir: str | Path, *,
         spec = observation_spec(probe["observations"])
         agent = create_agent(config, spec)
     log = MetricsLog(workdir / "metrics.jsonl", up_to=start)
-    update, static = UPDATES[config.algo], config.learning_part()  # runs of any length share compiles
+    update, static = ALGORITHMS[config.algo].update, config.learning_part()  # runs of any length share compiles
     bar = tqdm(total=config.steps, initial=start, disable=not progress, desc=config.algo, unit="step")
     clock, last, in_flight = time.perf_counter(), start, deque()
     batches = Prefetch(source, config.batch_size, rng, count=max(0, config.steps - start))
