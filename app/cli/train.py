@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 
 from app.db.migrate import open_store
+from app.services.training import train_on_dataset
 from app.settings import get_settings
-from app.training import train_on_dataset
 from vbt_core.learn import ALGORITHMS, PRESETS, TrainConfig
 
 
@@ -23,11 +23,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"step {step}: {losses}", flush=True)
 
     try:
-        workdir = train_on_dataset(open_store(), settings.data_dir, args.dataset, config,
-                                   version=args.version, on_metrics=show, progress=True)
+        checkpoint = train_on_dataset(open_store(), settings.data_dir, args.dataset, config,
+                                      version=args.version, on_metrics=show, progress=True)
     except LookupError as error:
         raise SystemExit(f"vbt train: {error}") from None
-    print(f"checkpoints in {workdir}")
+    print(f"checkpoint {checkpoint.id} (step {checkpoint.step}) in {checkpoint.path}")
     return 0
 
 

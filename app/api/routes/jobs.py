@@ -12,7 +12,7 @@ from app.api.schemas import JobIn, JobOut, TrainJobIn
 from app.db import jobs
 from app.db.models import JOB_KINDS, Checkpoint, Job
 from app.db.queries import get_dataset
-from app.worker.train import train_config
+from app.services.training import train_config
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 

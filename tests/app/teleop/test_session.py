@@ -85,8 +85,7 @@ def test_two_sessions_have_separate_simulators(sessions):
 def test_a_saved_episode_shows_the_newest_checkpoints_values(sessions, tmp_path):
     from app.collect import collect_scripted
     from app.db.datasets import create_dataset
-    from app.db.models import Checkpoint
-    from app.training import train_on_dataset
+    from app.services.training import train_on_dataset
     from vbt_core.learn import NetConfig, TrainConfig
     from vbt_core.sim import ShirtGraspEnv
 
@@ -104,9 +103,7 @@ def test_a_saved_episode_shows_the_newest_checkpoints_values(sessions, tmp_path)
     session.act(dz=-0.05)
     assert session.terminate().extra.get("values") is None, "no checkpoint yet: nothing to show"
 
-    run = train_on_dataset(sessions, tmp_path, "d", config)
-    with sessions.begin() as s:
-        s.add(Checkpoint(dataset="d", dataset_version=1, algo="iql", preset="small", step=4, path=str(run)))
+    train_on_dataset(sessions, tmp_path, "d", config)  # registers its checkpoint
     session.new_scene(9)
     episode_id = session.start("vbt").episode_id
     for _ in range(3):

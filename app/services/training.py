@@ -1,0 +1,79 @@
+"""Training on a stored dataset: the one path `vbt train` and the worker's train job share,
+checkpoint registration included, so a model trained from the shell reaches the research
+page and evaluation as one trained by a job does.
+
+The run directory is named by the dataset, its version and the config (`run_dir`), so a job
+claimed again after its worker died, or a command run again, resumes from that run's last
+checkpoint. A job's metric records are tagged with the claim's attempt: the records of
+attempt 2 start where attempt 1's last checkpoint was, which is how the UI (and the tests)
+see a resume."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from sqlalchemy.orm import Session, sessionmaker
+
+from app.db.jobs import add_checkpoint
+from app.db.loading import load_dataset
+from app.db.models import Checkpoint, Job
+from app.db.queries import get_dataset
+from vbt_core.learn import NetConfig, TrainConfig, train
+from vbt_core.learn.checkpoint import Checkpoints
+
+LOG_POINTS = 50  # metric records per run, at most (and at least every 100 steps)
+CHECKPOINTS = 10  # checkpoints per run, at most (and at least every 1000 steps)
+
+
+def train_config(params: dict) -> TrainConfig:
+    """The TrainConfig a job's parameters name; ValueError naming a bad field."""
+    steps = int(params["steps"])
+    net = params.get("net")
+    return TrainConfig(algo=params["algo"], preset=params.get("preset", "small"), steps=steps,
+                       seed=int(params.get("seed", 0)), batch_size=int(params.get("batch_size", 64)),
+                       net=None if net is None else NetConfig(**{k: tuple(v) if isinstance(v, list) else v
+                                                                  for k, v in net.items()}),
+                       log_every=max(1, min(100, steps // LOG_POINTS)),
+                       checkpoint_every=max(1, min(1000, steps // CHECKPOINTS)))
+
+
+def run_dir(data_dir: Path, dataset: str, version: int, config: TrainConfig) -> Path:
+    """Where a run's checkpoints and metrics live; the same arguments name the same run."""
+    return Path(data_dir) / "runs" / f"{dataset}-v{version}-{config.algo}-{config.preset}-s{config.seed}"
+
+
+def train_on_dataset(sessions: sessionmaker[Session], data_dir: Path, dataset: str, config: TrainConfig,
+                     version: int | None = None, on_metrics: Callable[[int, dict], None] | None = None,
+                     progress: bool = False, job_id: int | None = None) -> Checkpoint:
+    """Train (or resume) `config` on the dataset's train split (default: its latest version) and
+    register the run's latest checkpoint, made by `job_id` (None: from the shell)."""
+    with sessions() as session:
+        version = get_dataset(session, dataset, version).version
+        source = load_dataset(session, dataset, version, split="train")
+    workdir = run_dir(data_dir, dataset, version, config)
+    train(config, source, workdir, on_metrics=on_metrics, progress=progress)
+    checkpoints = Checkpoints(workdir, create=False)
+    step = checkpoints.latest_step()
+    checkpoints.close()
+    with sessions.begin() as session:
+        return add_checkpoint(session, job_id, dataset, version, config.algo, config.preset, step,
+                              str(workdir.resolve()))
+
+
+def run_train_job(sessions: sessionmaker[Session], data_dir: Path, job: Job,
+                  report: Callable[..., None]) -> Checkpoint:
+    """Run a claimed train job, passing `report(progress=..., metrics=...)` every record so far."""
+    config = train_config(job.params)
+    with sessions() as session:
+        kept = [m for m in (session.get(Job, job.id).metrics or []) if m.get("attempt", 0) < job.attempt]
+    records: list[dict] = []
+
+    def on_metrics(step: int, record: dict) -> None:
+        if not records:  # first record of this attempt: drop what the restored checkpoint undid
+            records.extend(m for m in kept if m["step"] < step)
+        records.append({"step": step, "attempt": job.attempt, **record})
+        report(progress=step / config.steps, metrics=list(records))
+
+    return train_on_dataset(sessions, data_dir, job.params["dataset"], config, version=job.params.get("version"),
+                            on_metrics=on_metrics, job_id=job.id)
