@@ -10,8 +10,9 @@ see a resume."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import Any
 
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -19,23 +20,20 @@ from app.db.jobs import add_checkpoint
 from app.db.loading import load_dataset
 from app.db.models import Checkpoint, Job
 from app.db.queries import get_dataset
-from vbt_core.learn import NetConfig, TrainConfig, train
+from vbt_core.learn import TrainConfig, train
 from vbt_core.learn.checkpoint import Checkpoints
 
 LOG_POINTS = 50  # metric records per run, at most (and at least every 100 steps)
 CHECKPOINTS = 10  # checkpoints per run, at most (and at least every 1000 steps)
 
 
-def train_config(params: dict) -> TrainConfig:
-    """The TrainConfig a job's parameters name; ValueError naming a bad field."""
-    steps = int(params["steps"])
-    net = params.get("net")
-    return TrainConfig(algo=params["algo"], preset=params.get("preset", "small"), steps=steps,
-                       seed=int(params.get("seed", 0)), batch_size=int(params.get("batch_size", 64)),
-                       net=None if net is None else NetConfig(**{k: tuple(v) if isinstance(v, list) else v
-                                                                  for k, v in net.items()}),
-                       log_every=max(1, min(100, steps // LOG_POINTS)),
-                       checkpoint_every=max(1, min(1000, steps // CHECKPOINTS)))
+def train_config(values: Mapping[str, Any]) -> TrainConfig:
+    """The one way to build a TrainConfig from outside (`vbt train`'s flags, an API request):
+    the fields given (`net` as a dict), TrainConfig's defaults for the rest, except that the
+    log and checkpoint intervals scale with the steps. ValueError naming a bad field."""
+    steps = values.get("steps", TrainConfig.steps)
+    return TrainConfig.from_dict({"log_every": max(1, min(100, steps // LOG_POINTS)),
+                                  "checkpoint_every": max(1, min(1000, steps // CHECKPOINTS)), **values})
 
 
 def run_dir(data_dir: Path, dataset: str, version: int, config: TrainConfig) -> Path:
@@ -63,8 +61,9 @@ def train_on_dataset(sessions: sessionmaker[Session], data_dir: Path, dataset: s
 
 def run_train_job(sessions: sessionmaker[Session], data_dir: Path, job: Job,
                   report: Callable[..., None]) -> Checkpoint:
-    """Run a claimed train job, passing `report(progress=..., metrics=...)` every record so far."""
-    config = train_config(job.params)
+    """Run a claimed train job (params: services.jobs.train_params), passing
+    `report(progress=..., metrics=...)` every record so far."""
+    config = TrainConfig.from_dict(job.params["config"])
     with sessions() as session:
         kept = [m for m in (session.get(Job, job.id).metrics or []) if m.get("attempt", 0) < job.attempt]
     records: list[dict] = []
@@ -75,5 +74,5 @@ def run_train_job(sessions: sessionmaker[Session], data_dir: Path, job: Job,
         records.append({"step": step, "attempt": job.attempt, **record})
         report(progress=step / config.steps, metrics=list(records))
 
-    return train_on_dataset(sessions, data_dir, job.params["dataset"], config, version=job.params.get("version"),
+    return train_on_dataset(sessions, data_dir, job.params["dataset"], config, version=job.params["version"],
                             on_metrics=on_metrics, job_id=job.id)

@@ -28,7 +28,7 @@ function plot(id, series, data, { perSeries = [], ...opts } = {}) {
 async function refreshJobs() {
   const jobs = await api("/jobs");
   $("job-rows").replaceChildren(...jobs.map((job) => {
-    const what = job.kind === "train" ? `${job.params.algo} on ${job.params.dataset} (${job.params.steps} steps)`
+    const what = job.kind === "train" ? `${job.params.config.algo} on ${job.params.dataset} (${job.params.config.steps} steps)`
       : `${job.params.episodes} episodes, checkpoints ${job.params.checkpoint_ids.join(", ")}`;
     const tr = row([job.id, job.kind, what, job.status, "", job.error]);
     tr.dataset.job = job.id;

@@ -92,31 +92,37 @@ class AugmentConfig:
 RESUMABLE_FIELDS = ("steps", "log_every", "checkpoint_every", "keep_checkpoints")
 
 
+def setting(default, help: str, choices: tuple | None = None):
+    """A config field with its documentation (what `vbt train --help` shows) and, where only
+    some values are allowed, those (the config checks them)."""
+    return field(default=default, metadata={"help": help, "choices": choices})
+
+
 @dataclass(frozen=True)
 class TrainConfig:
-    algo: str = "iql"
-    preset: str = "small"
-    steps: int = 10_000
-    seed: int = 0
-    batch_size: int = 64
-    lr: float = 3e-4
-    gamma: float = 0.99
-    tau: float = 0.005  # target critic soft update
-    expectile: float = 0.9  # IQL's V
-    beta: float = 10.0  # inverse temperature, multiplies the advantage (module docstring)
-    max_weight: float = 100.0  # advantage weights are clipped here
-    awac_samples: int = 4  # actions drawn from pi to estimate V = E_pi Q in AWAC
-    augment: AugmentConfig = field(default_factory=AugmentConfig)
-    net: NetConfig | None = None  # None: the preset's
-    log_every: int = 100
-    checkpoint_every: int = 1000
-    keep_checkpoints: int = 2
+    algo: str = setting("iql", "the learning algorithm", choices=tuple(ALGORITHMS))
+    preset: str = setting("small", "network size (NetConfig presets)", choices=tuple(PRESETS))
+    steps: int = setting(10_000, "gradient steps to train for (a run resumes up to it)")
+    seed: int = setting(0, "seeds the parameters, the data sampling and the augmentations")
+    batch_size: int = setting(64, "transitions per gradient step")
+    lr: float = setting(3e-4, "Adam's learning rate")
+    gamma: float = setting(0.99, "discount")
+    tau: float = setting(0.005, "rate of the target critic's soft update")
+    expectile: float = setting(0.9, "IQL's expectile for V")
+    beta: float = setting(10.0, "inverse temperature, multiplies the advantage (config.py's docstring)")
+    max_weight: float = setting(100.0, "advantage weights are clipped here")
+    awac_samples: int = setting(4, "actions drawn from pi to estimate V = E_pi Q in AWAC")
+    augment: AugmentConfig = field(default_factory=AugmentConfig, metadata={"help": "image augmentation strengths"})
+    net: NetConfig | None = setting(None, "the network; None: the preset's")
+    log_every: int = setting(100, "steps between metric records")
+    checkpoint_every: int = setting(1000, "steps between checkpoints")
+    keep_checkpoints: int = setting(2, "checkpoints kept on disk, the newest")
 
     def __post_init__(self) -> None:
-        if self.algo not in ALGORITHMS:
-            raise ValueError(f"algo: expected one of {tuple(ALGORITHMS)}, got {self.algo!r}")
-        if self.preset not in PRESETS:
-            raise ValueError(f"preset: expected one of {tuple(PRESETS)}, got {self.preset!r}")
+        for f in fields(self):
+            choices, value = f.metadata.get("choices"), getattr(self, f.name)
+            if choices is not None and value not in choices:
+                raise ValueError(f"{f.name}: expected one of {choices}, got {value!r}")
         for name in ("steps", "batch_size", "awac_samples", "log_every", "checkpoint_every",
                      "keep_checkpoints"):
             if getattr(self, name) < 1:
@@ -138,11 +144,8 @@ class TrainConfig:
     def from_dict(cls, data: dict) -> "TrainConfig":
         data = dict(data)
         data["augment"] = AugmentConfig(**data.get("augment", {}))
-        if data.get("net") is not None:
-            net = dict(data["net"])
-            for key in ("channels", "blocks", "hidden_dims"):
-                net[key] = tuple(net[key])
-            data["net"] = NetConfig(**net)
+        if data.get("net") is not None:  # JSON has lists where NetConfig has tuples
+            data["net"] = NetConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in data["net"].items()})
         return cls(**data)
 
     def learning_part(self) -> "TrainConfig":

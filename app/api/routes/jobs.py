@@ -2,17 +2,13 @@
 
 from __future__ import annotations
 
-import secrets
-
 from fastapi import APIRouter, HTTPException, Query, status
-from sqlalchemy import select
 
 from app.api.deps import ResearcherUser, SessionDep
-from app.api.schemas import JobIn, JobOut, TrainJobIn
+from app.api.schemas import JobIn, JobOut
 from app.db import jobs
-from app.db.models import JOB_KINDS, Checkpoint, Job
-from app.db.queries import get_dataset
-from app.services.training import train_config
+from app.db.models import JOB_KINDS, Job
+from app.services.jobs import submit_job
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 
@@ -21,29 +17,12 @@ def _unprocessable(message: str) -> HTTPException:
     return HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, message)
 
 
-def _params(session, body) -> dict:
-    """The stored parameters of a valid job; 422 naming what is wrong otherwise."""
-    params = body.model_dump(exclude={"kind"}, exclude_none=True)
-    if isinstance(body, TrainJobIn):
-        try:
-            params["version"] = get_dataset(session, body.dataset, body.version).version
-            train_config(params)
-        except (LookupError, ValueError) as error:
-            raise _unprocessable(f"{error}") from None
-        return params
-    found = set(session.scalars(select(Checkpoint.id).where(Checkpoint.id.in_(body.checkpoint_ids))))
-    missing = sorted(set(body.checkpoint_ids) - found)
-    if missing:
-        raise _unprocessable(f"checkpoint_ids: no checkpoints {missing}")
-    params["checkpoint_ids"] = sorted(set(body.checkpoint_ids))
-    params.setdefault("seed", secrets.randbits(31))
-    params["base_seed"] = secrets.randbits(31)  # fresh scenes, never the training seeds
-    return params
-
-
 @router.post("", response_model=JobOut, status_code=status.HTTP_201_CREATED)
 def create(body: JobIn, session: SessionDep, user: ResearcherUser):
-    job = jobs.create_job(session, body.kind, _params(session, body), user.id)
+    try:
+        job = submit_job(session, body.kind, body.model_dump(exclude={"kind"}, exclude_none=True), user.id)
+    except (LookupError, ValueError) as error:
+        raise _unprocessable(str(error)) from None
     session.commit()
     return jobs.job_to_dict(session, job)
 

@@ -62,6 +62,9 @@ def test_bad_jobs_are_refused_naming_the_field(server):
 def test_worker_killed_mid_training_resumes_from_its_checkpoint(server):
     job = post_job(server, train_params(400))
     assert job["status"] == "queued" and job["progress"] == 0 and job["checkpoint_id"] is None
+    assert (job["params"]["dataset"], job["params"]["version"]) == ("d", 1)  # the version resolved
+    config = job["params"]["config"]  # the whole TrainConfig, intervals scaled to the steps
+    assert {"algo": "iql", "steps": 400, "log_every": 8, "checkpoint_every": 40}.items() <= config.items()
     first = start_worker(server)
     running = wait_job(server, job["id"], lambda j: j["metrics"] and j["metrics"][-1]["step"] >= 100)
     first.send_signal(signal.SIGKILL)

@@ -1,0 +1,43 @@
+"""Job submission: a request's values checked against the store and turned into the
+parameters the worker reads, or LookupError / ValueError naming the field (nothing stored)."""
+
+from __future__ import annotations
+
+import secrets
+from collections.abc import Callable
+from typing import Any
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from app.db.jobs import create_job
+from app.db.models import Checkpoint, Job
+from app.db.queries import get_dataset
+from app.services.training import train_config
+
+
+def train_params(session: Session, values: dict[str, Any]) -> dict:
+    """{"dataset", "version" (resolved: a job trains what was asked for), "config" (the whole
+    TrainConfig, TrainConfig.from_dict reads it back)}; the other values are TrainConfig fields."""
+    values = dict(values)
+    dataset = values.pop("dataset")
+    version = get_dataset(session, dataset, values.pop("version", None)).version
+    return {"dataset": dataset, "version": version, "config": train_config(values).to_dict()}
+
+
+def evaluate_params(session: Session, values: dict[str, Any]) -> dict:
+    """The request's values, its checkpoints checked and deduplicated, with the seeds drawn."""
+    ids = sorted(set(values["checkpoint_ids"]))
+    found = set(session.scalars(select(Checkpoint.id).where(Checkpoint.id.in_(ids))))
+    missing = [i for i in ids if i not in found]
+    if missing:
+        raise ValueError(f"checkpoint_ids: no checkpoints {missing}")
+    return {"seed": secrets.randbits(31), **values, "checkpoint_ids": ids,
+            "base_seed": secrets.randbits(31)}  # fresh scenes, never the training seeds
+
+
+PARAMS: dict[str, Callable[[Session, dict[str, Any]], dict]] = {"train": train_params, "evaluate": evaluate_params}
+
+
+def submit_job(session: Session, kind: str, values: dict[str, Any], user_id: int | None = None) -> Job:
+    return create_job(session, kind, PARAMS[kind](session, values), user_id)
