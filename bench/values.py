@@ -13,8 +13,8 @@ import time
 
 import numpy as np
 
-from app.values import PAD_ROWS, batch_values
 from vbt_core.learn import PolicyRunner, TrainConfig, load_model, train
+from vbt_core.learn.analysis import PAD_ROWS, batch_values
 from vbt_core.sim import ShirtGraspEnv, SimConfig
 
 

@@ -12,12 +12,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
-from app.db.models import Checkpoint
 from app.db.recorder import EpisodeRecorder
-from app.values import episode_values
+from app.services.analysis import newest_episode_values
 from vbt_core.protocols import Guide, Protocol, make_protocol
 from vbt_core.sim import Action, EnvState, ShirtGraspEnv, SimConfig
 
@@ -164,16 +162,10 @@ class TeleopSession:
         return view
 
     def value_feedback(self, episode_id: int) -> dict | None:
-        """Q and V of the newest checkpoint over the episode just saved (None before any
-        training): the operator sees at once whether the value function noticed the miss."""
+        """Q and V of the newest checkpoint with a Q over the episode just saved (None before
+        any training): the operator sees at once whether the value function noticed the miss."""
         with self._sessions() as session:
-            checkpoint = session.scalar(select(Checkpoint).order_by(Checkpoint.id.desc()).limit(1))
-            if checkpoint is None:
-                return None
-            values = episode_values(session, checkpoint, episode_id)
-            values["checkpoint"] = f"{checkpoint.algo} on {checkpoint.dataset} v{checkpoint.dataset_version}, " \
-                                   f"step {checkpoint.step}"
-            return values
+            return newest_episode_values(session, episode_id)
 
     def view(self, ended: bool = False, conforms: bool | None = None) -> View:
         return View(

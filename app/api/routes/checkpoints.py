@@ -8,7 +8,7 @@ from app.api.deps import ResearcherUser, SessionDep
 from app.api.schemas import CheckpointOut, EpisodeValues, KeyStepSummary, QHistograms
 from app.db.jobs import checkpoint_to_dict, list_checkpoints
 from app.db.models import Checkpoint
-from app import values
+from app.services import analysis
 
 router = APIRouter(prefix="/checkpoints", tags=["checkpoints"])
 
@@ -39,7 +39,7 @@ def list_(session: SessionDep, _: ResearcherUser):
 def episode_values(checkpoint_id: int, session: SessionDep, _: ResearcherUser,
                    episode: int = Query(description="episode id")):
     checkpoint = _checkpoint(session, checkpoint_id)
-    return _computed(lambda: values.episode_values(session, checkpoint, episode))
+    return _computed(lambda: analysis.episode_values(session, checkpoint, episode))
 
 
 @router.get("/{checkpoint_id}/key-steps", response_model=KeyStepSummary)
@@ -47,11 +47,11 @@ def key_steps(checkpoint_id: int, session: SessionDep, _: ResearcherUser,
               dataset: str | None = Query(None, description="whose held-out VBT episodes; default the checkpoint's"),
               version: int | None = Query(None, ge=1)):
     checkpoint = _checkpoint(session, checkpoint_id)
-    return _computed(lambda: values.key_step_summary(session, checkpoint, dataset, version))
+    return _computed(lambda: analysis.key_step_summary(session, checkpoint, dataset, version))
 
 
 @router.get("/{checkpoint_id}/q-histogram", response_model=QHistograms)
 def q_histogram(checkpoint_id: int, session: SessionDep, _: ResearcherUser,
                 bins: int = Query(30, ge=2, le=200)):
     checkpoint = _checkpoint(session, checkpoint_id)
-    return _computed(lambda: values.q_histograms(session, checkpoint, bins))
+    return _computed(lambda: analysis.q_histograms(session, checkpoint, bins))

@@ -82,7 +82,9 @@ def test_two_sessions_have_separate_simulators(sessions):
     b.close()
 
 
-def test_a_saved_episode_shows_the_newest_checkpoints_values(sessions, tmp_path):
+def test_a_saved_episode_shows_the_values_of_the_newest_checkpoint_with_a_q(sessions, tmp_path):
+    from dataclasses import replace
+
     from app.collect import collect_scripted
     from app.db.datasets import create_dataset
     from app.services.training import train_on_dataset
@@ -104,6 +106,8 @@ def test_a_saved_episode_shows_the_newest_checkpoints_values(sessions, tmp_path)
     assert session.terminate().extra.get("values") is None, "no checkpoint yet: nothing to show"
 
     train_on_dataset(sessions, tmp_path, "d", config)  # registers its checkpoint
+    newest = train_on_dataset(sessions, tmp_path, "d", replace(config, algo="bc"))  # BC learns no Q
+    assert newest.algo == "bc"
     session.new_scene(9)
     episode_id = session.start("vbt").episode_id
     for _ in range(3):

@@ -1,9 +1,6 @@
-"""Looking inside the value functions (the paper's Figs. 4-6): Q(s_t, a_t) and V(s_t) over an
-episode, their means at the key steps over held-out VBT episodes, and Q histograms on train
-versus held-out transitions.
-
-Batches are padded to PAD_ROWS (an episode's most steps) so that every call hits the same
-jitted shapes: only the first call per checkpoint compiles."""
+"""The value functions over stored episodes (the paper's Figs. 4-6), for the research routes
+and the cockpit: Q and V over an episode, the key-step summary over held-out VBT episodes,
+train versus held-out Q histograms; the arithmetic is vbt_core.learn.analysis."""
 
 from __future__ import annotations
 
@@ -17,11 +14,9 @@ from sqlalchemy.orm import Session
 from app.db.loading import load_transitions
 from app.db.models import Checkpoint, Episode, KeyEvent
 from app.db.queries import dataset_episode_ids, get_dataset
-from vbt_core.learn import Model, load_model
-from vbt_core.protocols.events import MISSED_GRASP, RECOVERY_OPEN, SUCCESSFUL_GRASP
+from vbt_core.learn import ALGORITHMS, Model, load_model
+from vbt_core.learn.analysis import KEY_KINDS, batch_values, histograms, key_step_values
 
-PAD_ROWS = 100
-KEY_KINDS = (MISSED_GRASP, RECOVERY_OPEN, SUCCESSFUL_GRASP)
 CACHED_MODELS = 4
 HISTOGRAM_MAX_EPISODES = 50
 
@@ -41,26 +36,6 @@ def model_of(checkpoint: Checkpoint) -> Model:
         return _models[key]
 
 
-def _pad(tree, rows: int):
-    if isinstance(tree, dict):
-        return {k: _pad(v, rows) for k, v in tree.items()}
-    extra = rows - len(tree)
-    return np.concatenate([tree, np.repeat(tree[-1:], extra, axis=0)]) if extra > 0 else tree
-
-
-def batch_values(model: Model, batch: dict) -> tuple[np.ndarray, np.ndarray]:
-    """Q(s, a) and V(s) for every transition of `batch`, PAD_ROWS at a time."""
-    qs, vs = [], []
-    for start in range(0, len(batch["actions"]), PAD_ROWS):
-        rows = slice(start, start + PAD_ROWS)
-        obs = _pad({k: v[rows] for k, v in batch["observations"].items()}, PAD_ROWS)
-        actions = batch["actions"][rows]
-        n = len(actions)
-        qs.append(model.q(obs, _pad(actions, PAD_ROWS))[:n])
-        vs.append(model.v(obs)[:n])
-    return np.concatenate(qs), np.concatenate(vs)
-
-
 def _transitions(session: Session, episode_ids: list[int]):
     success = dict(session.execute(select(Episode.id, Episode.success).where(Episode.id.in_(episode_ids))).all())
     return load_transitions(session, episode_ids, {i: bool(s) for i, s in success.items()})
@@ -77,11 +52,22 @@ def episode_values(session: Session, checkpoint: Checkpoint, episode_id: int) ->
             "key_events": [{"step": e.step, "kind": e.kind} for e in episode.key_events]}
 
 
-def _stats(values: list[float]) -> dict:
-    n = len(values)
-    mean = float(np.mean(values)) if n else None
-    se = float(np.std(values, ddof=1) / np.sqrt(n)) if n > 1 else None
-    return {"mean": mean, "se": se, "n": n}
+def latest_checkpoint_with_q(session: Session) -> Checkpoint | None:
+    """The newest checkpoint whose algorithm learns a Q (BC learns none)."""
+    with_q = [name for name, algorithm in ALGORITHMS.items() if algorithm.learns_q]
+    return session.scalar(select(Checkpoint).where(Checkpoint.algo.in_(with_q))
+                          .order_by(Checkpoint.id.desc()).limit(1))
+
+
+def newest_episode_values(session: Session, episode_id: int) -> dict | None:
+    """episode_values under latest_checkpoint_with_q, with a line naming it; None before any."""
+    checkpoint = latest_checkpoint_with_q(session)
+    if checkpoint is None:
+        return None
+    values = episode_values(session, checkpoint, episode_id)
+    values["checkpoint"] = f"{checkpoint.algo} on {checkpoint.dataset} v{checkpoint.dataset_version}, " \
+                           f"step {checkpoint.step}"
+    return values
 
 
 def heldout_vbt_episodes(session: Session, dataset: str, version: int | None) -> list[int]:
@@ -100,24 +86,19 @@ def key_step_summary(session: Session, checkpoint: Checkpoint, dataset: str | No
     dataset = dataset or checkpoint.dataset
     version = version if dataset != checkpoint.dataset or version else checkpoint.dataset_version
     ids = heldout_vbt_episodes(session, dataset, version)
-    at: dict[str, dict[str, list[float]]] = {k: {"q": [], "v": []} for k in KEY_KINDS}
+    values, events = {}, []
     if ids:
         data, model = _transitions(session, ids), model_of(checkpoint)
         events = session.execute(select(KeyEvent.episode_id, KeyEvent.step, KeyEvent.kind)
                                  .where(KeyEvent.episode_id.in_(ids), KeyEvent.kind.in_(KEY_KINDS))).all()
         values = {i: batch_values(model, data.episode(i)) for i in ids}
-        for episode_id, step, kind in events:
-            q, v = values[episode_id]
-            t = min(step, len(q) - 1)  # an event may sit on the observation after the last action
-            at[kind]["q"].append(float(q[t]))
-            at[kind]["v"].append(float(v[t]))
     return {"checkpoint_id": checkpoint.id, "dataset": dataset, "episodes": len(ids),
-            "key_steps": {k: {"q": _stats(at[k]["q"]), "v": _stats(at[k]["v"])} for k in KEY_KINDS}}
+            "key_steps": key_step_values(values, events)}
 
 
 def q_histograms(session: Session, checkpoint: Checkpoint, bins: int = 30) -> dict:
-    """Q over the checkpoint's training transitions and its dataset's held-out ones, on
-    shared bin edges (densities, so splits of different sizes compare)."""
+    """Q over the checkpoint's training transitions and its dataset's held-out ones (at most
+    HISTOGRAM_MAX_EPISODES of each), on shared bin edges."""
     found = get_dataset(session, checkpoint.dataset, checkpoint.dataset_version)
     model, q = model_of(checkpoint), {}
     for split in ("train", "heldout"):
@@ -127,12 +108,4 @@ def q_histograms(session: Session, checkpoint: Checkpoint, bins: int = 30) -> di
             q[split] = batch_values(model, data.batch(np.arange(len(data))))[0]
         else:
             q[split] = np.zeros(0)
-    both = np.concatenate(list(q.values()))
-    edges = np.histogram_bin_edges(both if len(both) else [0.0, 1.0], bins=bins)
-    out = {"checkpoint_id": checkpoint.id, "edges": edges.tolist()}
-    for split, values in q.items():
-        counts = np.histogram(values, bins=edges)[0]
-        out[split] = {"counts": counts.tolist(), "n": int(len(values)),
-                      "density": (counts / max(1, len(values))).tolist(),
-                      "mean": float(values.mean()) if len(values) else None}
-    return out
+    return {"checkpoint_id": checkpoint.id, **histograms(q, bins)}
