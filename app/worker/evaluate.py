@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from app.services.evaluation import run_evaluation
-from app.worker.loop import JobContext
+from app.worker.context import JobContext
 
 
 def evaluate_job(ctx: JobContext) -> None:
