@@ -9,13 +9,13 @@ import subprocess
 import sys
 
 import uvicorn
-from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.api.main import create_app
 from app.auth import ADMIN_TOKEN_FILE, authenticate, ensure_admin
 from app.db.migrate import open_store
-from app.db.models import Episode, User
+from app.db.models import User
+from app.db.queries import resumable_episode_ids
 from app.settings import Settings
 from app.teleop.cockpit import CockpitServer
 from app.teleop.session import TeleopSession
@@ -29,8 +29,7 @@ def cockpit_callbacks(sessions: sessionmaker[Session]):
 
     def resumable(user: User) -> list[int]:
         with sessions() as session:
-            return list(session.scalars(select(Episode.id).where(
-                Episode.operator_id == user.id, Episode.status == "incomplete").order_by(Episode.id)))
+            return resumable_episode_ids(session, user.id)
 
     def make_session(user: User) -> TeleopSession:
         return TeleopSession(sessions, user.name, SimConfig())

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import argparse
 
-from sqlalchemy import select
-
 from app.auth import add_user
 from app.db.migrate import open_store
-from app.db.models import ROLES, User
+from app.db.models import ROLES
+from app.db.queries import list_users
 
 
 def add(args: argparse.Namespace) -> int:
@@ -25,7 +24,7 @@ def add(args: argparse.Namespace) -> int:
 
 def show(args: argparse.Namespace) -> int:
     with open_store()() as session:
-        for user in session.scalars(select(User).order_by(User.id)):
+        for user in list_users(session):
             print(f"{user.id:>4}  {user.name:<24} {user.role}")
     return 0
 

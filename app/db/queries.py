@@ -24,6 +24,20 @@ def get_or_create_user(session: Session, name: str, role: str = "operator") -> U
     return user
 
 
+def list_users(session: Session) -> list[User]:
+    return list(session.scalars(select(User).order_by(User.id)))
+
+
+def get_user(session: Session, name: str) -> User | None:
+    return session.scalar(select(User).where(User.name == name))
+
+
+def resumable_episode_ids(session: Session, operator_id: int) -> list[int]:
+    """The operator's `incomplete` episodes, which the cockpit can pick up again."""
+    return list(session.scalars(select(Episode.id).where(
+        Episode.operator_id == operator_id, Episode.status == "incomplete").order_by(Episode.id)))
+
+
 def list_episodes(session: Session, protocol: str | None = None,
                   statuses: Sequence[str] | None = None) -> list[Episode]:
     """Episodes by id, with operator and key events loaded."""
@@ -56,6 +70,16 @@ def dataset_episode_ids(session: Session, dataset_id: int, split: str | None = N
     if split is not None:
         query = query.where(DatasetEpisode.split == split)
     return list(session.scalars(query.order_by(DatasetEpisode.episode_id)))
+
+
+def dataset_split_episodes(session: Session, dataset_id: int, split: str | None = None) -> list:
+    """(id, protocol, num_steps, success, split) rows of a dataset's episodes, by id."""
+    query = (select(Episode.id, Episode.protocol, Episode.num_steps, Episode.success, DatasetEpisode.split)
+             .join(DatasetEpisode, DatasetEpisode.episode_id == Episode.id)
+             .where(DatasetEpisode.dataset_id == dataset_id).order_by(Episode.id))
+    if split is not None:
+        query = query.where(DatasetEpisode.split == split)
+    return list(session.execute(query).all())
 
 
 def list_datasets(session: Session) -> list[Dataset]:

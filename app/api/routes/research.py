@@ -6,12 +6,11 @@ from __future__ import annotations
 from typing import Literal
 
 from fastapi import APIRouter, HTTPException, Path, Query, Response, status
-from sqlalchemy import select
 
 from app.api.deps import ResearcherUser, SessionDep
 from app.api.schemas import ResearchEpisode
-from app.db.models import CAMERAS, SPLITS, DatasetEpisode, Episode
-from app.db.queries import frame_png, get_dataset
+from app.db.models import CAMERAS, SPLITS
+from app.db.queries import dataset_split_episodes, frame_png, get_dataset
 
 router = APIRouter(prefix="/research", tags=["research"])
 
@@ -25,12 +24,7 @@ def dataset_episodes(name: str, session: SessionDep, _: ResearcherUser,
         dataset = get_dataset(session, name, version)
     except LookupError as error:
         raise HTTPException(status.HTTP_404_NOT_FOUND, str(error).strip("'\"")) from None
-    query = (select(Episode.id, Episode.protocol, Episode.num_steps, Episode.success, DatasetEpisode.split)
-             .join(DatasetEpisode, DatasetEpisode.episode_id == Episode.id)
-             .where(DatasetEpisode.dataset_id == dataset.id).order_by(Episode.id))
-    if split is not None:
-        query = query.where(DatasetEpisode.split == split)
-    return session.execute(query).all()
+    return dataset_split_episodes(session, dataset.id, split)
 
 
 @router.get("/episodes/{episode_id}/frames/{index}/{camera}", response_class=Response,

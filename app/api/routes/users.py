@@ -1,10 +1,10 @@
 from fastapi import APIRouter, HTTPException, status
-from sqlalchemy import select
 
 from app.api.deps import AdminUser, CurrentUser, SessionDep
 from app.api.schemas import UserCreate, UserCreated, UserOut
 from app.auth import add_user
 from app.db.models import User
+from app.db.queries import get_user, list_users
 
 router = APIRouter(prefix="/users", tags=["users"])
 
@@ -15,8 +15,8 @@ def me(user: CurrentUser) -> User:
 
 
 @router.get("", response_model=list[UserOut])
-def list_users(session: SessionDep, _: AdminUser) -> list[User]:
-    return list(session.scalars(select(User).order_by(User.id)))
+def users(session: SessionDep, _: AdminUser) -> list[User]:
+    return list_users(session)
 
 
 @router.post("", response_model=UserCreated, status_code=status.HTTP_201_CREATED)
@@ -26,5 +26,5 @@ def create_user(body: UserCreate, session: SessionDep, _: AdminUser) -> UserCrea
     except ValueError as error:
         raise HTTPException(status.HTTP_409_CONFLICT, str(error)) from None
     session.commit()
-    user = session.scalar(select(User).where(User.name == body.name))
+    user = get_user(session, body.name)
     return UserCreated(**UserOut.model_validate(user).model_dump(), token=token)
