@@ -4,8 +4,8 @@
 
 Per algorithm: `grad_steps_per_s` runs the update back to back as the training loop does
 (dispatched without waiting, so the next batch's augmentation overlaps this step's
-gradient), on a batch already on the device; it is the best of several windows, the figure
-closest to an idle machine, with the median beside it. Batches come from a TransitionDataset
+gradient), on a batch already on the device; it is the median of 1 s windows, with the best
+window (the figure closest to an idle machine) beside it as `best_window`. Batches come from a TransitionDataset
 of random 96x96 frames, downsampled once to the preset's size as `train` does;
 `with_sampling` is the rate `train` itself logs on it (sampling prefetched).
 FLOPs per step are XLA's cost analysis of the compiled stages; the peak is cores x clock x
@@ -33,8 +33,9 @@ from vbt_core.learn.algorithms import ALGORITHMS
 from vbt_core.learn.config import AugmentConfig, TrainConfig
 from vbt_core.learn.source import at_image_size, observation_spec
 from vbt_core.learn.train import train
+from vbt_core.sim import SimConfig
 
-STORED_SIZE = 96
+STORED_SIZE = SimConfig().image_height  # the cameras as the simulator renders them by default
 
 
 def random_dataset(episodes: int = 10, steps: int = 50, seed: int = 0) -> TransitionDataset:
@@ -94,20 +95,20 @@ def bench(config: TrainConfig, seconds: float, source: TransitionDataset) -> dic
     cpu = time.process_time()
     rates, n = windows(steps, seconds)
     cpu_ms = (time.process_time() - cpu) / n * 1000
-    best = max(rates)
-    return {"grad_steps_per_s": round(best, 2), "median": round(float(np.median(rates)), 2),
-            "with_sampling": training_rate(config, source, best * seconds / 2), "cpu_ms_per_step": round(cpu_ms, 1),
-            "gflop_per_step": round(flops / 1e9, 3), "achieved_gflops": round(flops * best / 1e9, 1)}
+    median = float(np.median(rates))
+    return {"grad_steps_per_s": round(median, 2), "best_window": round(max(rates), 2),
+            "with_sampling": training_rate(config, source, median * seconds / 2), "cpu_ms_per_step": round(cpu_ms, 1),
+            "gflop_per_step": round(flops / 1e9, 3), "achieved_gflops": round(flops * median / 1e9, 1)}
 
 
 def training_rate(config: TrainConfig, source: TransitionDataset, steps: float) -> float:
-    """Best steps/s that `train` itself logs (prefetched sampling, checkpoint at the end)."""
+    """Median steps/s that `train` itself logs (prefetched sampling, checkpoint at the end)."""
     steps = max(40, int(steps) // 20 * 20)
     rates = []
     with tempfile.TemporaryDirectory() as workdir:
         train(replace(config, steps=steps, log_every=20, checkpoint_every=steps), source, workdir,
               on_metrics=lambda step, m: rates.append(m["steps_per_s"]))
-    return round(max(rates[1:]), 2)  # the first window holds the warm-up
+    return round(float(np.median(rates[1:])), 2)  # the first window holds the warm-up
 
 
 def main() -> None:
@@ -119,7 +120,7 @@ def main() -> None:
     args = parser.parse_args()
     source, peak = random_dataset(), peak_gflops()
     net = TrainConfig(preset=args.preset).network
-    out = {"preset": args.preset, "batch_size": args.batch_size, "image_size": net.image_size,
+    out = {"preset": args.preset, "batch_size": args.batch_size, "image_size": net.image_size, "stem": net.stem,
            "stored_image_size": STORED_SIZE, "channels": list(net.channels), "blocks": list(net.blocks),
            "device": f"{jax.devices()[0].platform} ({platform.machine()}, {peak['cores']} cores)",
            "jax": jax.__version__, "peak_gflops": peak, "load_average_before": os.getloadavg()[0], "algos": {}}
@@ -135,7 +136,7 @@ def main() -> None:
             result["fraction_of_avx512_peak"] = round(result["achieved_gflops"] / peak["avx512_fma"], 3)
         out["algos"][name] = result
     out["load_average_after"] = os.getloadavg()[0]
-    out["grad_steps_per_s"] = {name: r["grad_steps_per_s"] for name, r in out["algos"].items()}
+    out["grad_steps_per_s_median"] = {name: r["grad_steps_per_s"] for name, r in out["algos"].items()}
     print(json.dumps(out))
 
 

@@ -1,5 +1,10 @@
 """`vbt bench values`: Q/V over one 100-step episode after the first (compiling) call, and
-A/B evaluation rollouts per minute, for the "small" preset on CPU. Prints JSON.
+A/B evaluation rollouts per minute, for the default preset on CPU. Prints JSON.
+
+A rollout here is what the evaluation service runs: the policy acting through the episode
+runner, every step recorded into a (temporary) SQLite store. The model is trained for 2
+steps only, so its terminate flag means nothing: it is held at 0 and every rollout runs the
+full step limit, the longest (slowest) evaluation episode there is.
 
     vbt bench values [--rollouts 3] [--image-size 48]
 """
@@ -10,9 +15,13 @@ import argparse
 import json
 import tempfile
 import time
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
+from app.db.migrate import open_store
+from app.db.recorder import EpisodeRecorder
 from vbt_core.learn import PolicyActor, TrainConfig, load_model, train
 from vbt_core.learn.analysis import PAD_ROWS, batch_values
 from vbt_core.protocols.runner import EpisodeRunner
@@ -41,7 +50,7 @@ class RandomFrames:
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--rollouts", type=int, default=3)
-    parser.add_argument("--image-size", type=int, default=96, help="stored camera size (SimConfig default 96)")
+    parser.add_argument("--image-size", type=int, default=SimConfig().image_height, help="stored camera size")
     args = parser.parse_args()
     source = RandomFrames(args.image_size)
     with tempfile.TemporaryDirectory() as workdir:
@@ -56,16 +65,25 @@ def main() -> None:
         start = time.perf_counter()
         batch_values(model, batch)
         times.append(time.perf_counter() - start)
-    env = ShirtGraspEnv(SimConfig(image_height=args.image_size, image_width=args.image_size))
-    runner = EpisodeRunner(env)
-    PolicyActor(model)(runner.start("evaluation", 10_000))  # compile act()
-    start, steps = time.perf_counter(), 0
-    for seed in range(args.rollouts):
-        steps += runner.run("evaluation", 20_000 + seed, PolicyActor(model)).num_steps
-    elapsed = time.perf_counter() - start
-    print(json.dumps({"preset": "small", "image_size": args.image_size, "episode_steps": PAD_ROWS,
+    config = SimConfig(image_height=args.image_size, image_width=args.image_size)
+    env = ShirtGraspEnv(config)
+    actor = PolicyActor(model)
+    actor(env.reset(seed=10_000))  # compile act()
+    with tempfile.TemporaryDirectory() as store:
+        recorder = EpisodeRecorder(open_store(f"sqlite:///{Path(store) / 'vbt.db'}"), "evaluator")
+        runner = EpisodeRunner(env, sink=recorder)
+        start, steps = time.perf_counter(), 0
+        for seed in range(args.rollouts):
+            actor = PolicyActor(model)
+            result = runner.run("evaluation", 20_000 + seed, lambda obs, act=actor: replace(act(obs), terminate=0))
+            recorder.complete(result)
+            steps += result.num_steps
+        elapsed = time.perf_counter() - start
+    env.close()
+    assert steps == args.rollouts * config.max_steps, "every rollout runs to the step limit"
+    print(json.dumps({"preset": model.config.preset, "image_size": args.image_size, "episode_steps": PAD_ROWS,
                       "qv_first_call_s": round(first, 3), "qv_episode_ms_median": round(1000 * float(np.median(times)), 1),
-                      "qv_goal_ms": 200, "rollouts": args.rollouts, "rollout_steps_mean": steps / args.rollouts,
+                      "qv_goal_ms": 200, "rollouts": args.rollouts, "rollout_steps": config.max_steps,
                       "rollouts_per_minute": round(60 * args.rollouts / elapsed, 2)}))
 
 

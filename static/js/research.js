@@ -63,6 +63,7 @@ async function showLosses(jobId) {
   const keys = metrics.length ? Object.keys(metrics[0]).filter((k) => k.endsWith("loss")) : [];
   if (!keys.length) return;
   plot("loss-plot", keys, [metrics.map((m) => m.step), ...keys.map((k) => metrics.map((m) => m[k]))]);
+  $("loss-plot").dataset.points = metrics.length;
 }
 
 $("train-form").addEventListener("submit", async (event) => {

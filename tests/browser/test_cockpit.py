@@ -1,5 +1,6 @@
 """An operator's VBT episode in the real cockpit: headless Chromium against `vbt serve`."""
 
+import re
 import sqlite3
 import time
 
@@ -146,3 +147,71 @@ def test_two_browsers_get_separate_simulators_and_a_closed_tab_leaves_it_incompl
 def test_other_roles_cannot_operate(pages, live_server, role):
     page = open_cockpit(pages, live_server, live_server.add_user(f"not-op-{role}", role))
     page.get_by_text("cannot operate the robot").wait_for()
+
+
+def stored_moves(live_server, episode_id):
+    return rows(live_server, 'SELECT dx, dy, dz, gripper FROM steps WHERE episode_id = ? ORDER BY "index"', episode_id)
+
+
+def field(page, label):
+    return page.locator(f"xpath=//*[normalize-space(text())='{label}']/following::input[1]")
+
+
+def test_every_control_does_what_it_says(pages, live_server):
+    token = live_server.add_user("op-controls", "operator")
+    page = open_cockpit(pages, live_server, token)
+    page.get_by_text("Logged in as").wait_for()
+    page.get_by_role("button", name="Start").click()
+    first = wait_for(lambda: rows(live_server, "SELECT MAX(id) FROM episodes WHERE status = 'recording'")[0][0])
+    page.mouse.click(300, 450)
+    for key in "wwsadrf":  # a burst, no waiting between presses
+        page.keyboard.press(key)
+    moves = wait_for(lambda: (m := stored_moves(live_server, first)) and len(m) == 7 and m)
+    assert [tuple(round(v, 3) for v in m[:3]) for m in moves] == [
+        (0.03, 0, 0), (0.03, 0, 0), (-0.03, 0, 0), (0, 0.03, 0), (0, -0.03, 0), (0, 0, 0.03), (0, 0, -0.03)]
+    page.get_by_role("button", name="Discard").click()
+    wait_for(lambda: rows(live_server, "SELECT status FROM episodes WHERE id = ?", first)[0][0] == "discarded")
+
+    field(page, "Seed").fill("1")
+    page.get_by_role("button", name="New scene").click()
+    page.get_by_text("New scene 1.").wait_for()
+    page.get_by_role("button", name="Start").click()
+    second = wait_for(lambda: rows(live_server, "SELECT MAX(id) FROM episodes WHERE status = 'recording'")[0][0])
+    page.mouse.click(300, 450)
+    press(page, live_server, second, "w", 3)
+    press(page, live_server, second, "f", 10)
+    press(page, live_server, second, "Space")
+    press(page, live_server, second, "r", 6)  # a real grasp: the lift meter shows it
+    page.get_by_text("lift 92%").wait_for()
+    thumb = page.locator("xpath=//*[normalize-space(text())='Step size (m)']/following::*[@role='slider'][1]")
+    thumb.focus()
+    for _ in range(4):  # 0.03 -> 0.01 in steps of 5 mm
+        thumb.press("ArrowLeft")
+    page.wait_for_timeout(500)
+    page.mouse.click(300, 450)
+    press(page, live_server, second, "s")
+    assert round(stored_moves(live_server, second)[-1][0], 3) == -0.01, "the step slider sets the step"
+    page.get_by_role("button", name="Finish (Enter)").click()
+    wait_for(lambda: rows(live_server, "SELECT status FROM episodes WHERE id = ?", second)[0][0] == "complete")
+
+    page.get_by_role("button", name="Random scene").click()
+    drawn = page.get_by_text(re.compile(r"New scene \d+\. Pick"))
+    drawn.wait_for()
+    assert re.search(r"New scene (\d+)\.", drawn.text_content()).group(1) != "1"
+    page.get_by_role("button", name="Start").click()
+    third = wait_for(lambda: rows(live_server, "SELECT MAX(id) FROM episodes WHERE status = 'recording'")[0][0])
+    page.mouse.click(300, 450)
+    press(page, live_server, third, "a", 2)
+    page.close()  # the tab goes away: the episode is kept as incomplete
+    wait_for(lambda: rows(live_server, "SELECT status FROM episodes WHERE id = ?", third)[0][0] == "incomplete")
+
+    page = open_cockpit(pages, live_server, token)
+    page.get_by_text(f"1 incomplete episode(s) of yours").wait_for()
+    page.locator("xpath=//*[normalize-space(text())='Incomplete episode']/following::input[1]").click()
+    page.get_by_role("option", name=str(third)).click()
+    page.get_by_role("button", name="Resume").click()
+    page.get_by_text(f"Resumed episode {third} at step 2.").wait_for()
+    page.mouse.click(300, 450)
+    press(page, live_server, third, "d")
+    # the slider was left at 1 cm in the closed tab; a new tab starts at 3 cm
+    assert [round(m[1], 3) for m in stored_moves(live_server, third)] == [0.01, 0.01, -0.03]

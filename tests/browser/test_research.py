@@ -28,14 +28,20 @@ def test_train_from_the_page_then_inspect_values(browser, server):
     page.click("#login-form button")
     page.wait_for_selector("#research:not([hidden])")
     page.fill("#train-dataset", "d")
-    page.fill("#train-steps", "30")
+    page.fill("#train-steps", "1500")
     page.fill("#train-batch", "8")
     page.click("#train-form summary")
     page.fill("#train-net", json.dumps(TINY_NET))
     page.click("#train-form button[type=submit]")
-    page.wait_for_function("document.querySelector('#job-rows tr td:nth-child(4)')?.textContent === 'done'",
-                           timeout=120_000)
+    seen = []  # (job status, loss points plotted), polled while the job runs
+    while not seen or seen[-1][0] != "done":
+        seen.append(page.evaluate("[document.querySelector('#job-rows tr td:nth-child(4)')?.textContent, "
+                                  "Number(document.querySelector('#loss-plot').dataset.points || 0)]"))
+        assert len(seen) < 1200, seen[-5:]
+        page.wait_for_timeout(100)
     assert page.text_content("#status") == ""
+    running = [points for status, points in seen if status == "running" and points > 0]
+    assert len(set(running)) >= 2 and running == sorted(running), "the loss plot grows while the job runs"
     page.wait_for_selector("#loss-plot .uplot")
     page.wait_for_selector("#value-plot .uplot", timeout=60_000)
     steps = int(page.get_attribute("#value-plot", "data-steps"))
@@ -44,12 +50,23 @@ def test_train_from_the_page_then_inspect_values(browser, server):
     over = page.locator("#value-plot .u-over")
     over.scroll_into_view_if_needed()
     box = over.bounding_box()
+    requested = []
+    page.on("request", lambda request: requested.append(request.url))
     over.hover(position={"x": box["width"] * 0.6, "y": box["height"] / 2})
     page.mouse.move(box["x"] + box["width"] * 0.61, box["y"] + box["height"] / 2)
     page.wait_for_function("document.querySelector('#frame-step').textContent !== '0'")
-    page.wait_for_function("document.querySelector('#frame-overhead').src.startsWith('blob:')")
+    page.wait_for_timeout(300)  # both mouse events handled
     hovered = int(page.text_content("#frame-step"))
     assert 0 < hovered < steps
+
+    def fetched():  # the hovered step's own frames, both cameras
+        return {c for url in requested for c in ("wrist", "overhead") if url.endswith(f"/frames/{hovered}/{c}")}
+
+    for _ in range(100):
+        if fetched() == {"wrist", "overhead"}:
+            break
+        page.wait_for_timeout(100)
+    assert fetched() == {"wrist", "overhead"}, requested
     page.wait_for_selector("#hist-plot .uplot")
     legend = page.text_content("#hist-plot .u-legend")
     assert "train (n=" in legend and "held-out (n=" in legend  # both densities drawn, labelled

@@ -8,12 +8,21 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
+from sqlalchemy import select
 
+from app.db.loading import load_transitions
+from app.db.migrate import open_store
+from app.db.models import Checkpoint, Episode, EvaluationEpisode
 from tests.app.worker.seed import seed_store, train_params, vbt
 from tests.conftest import server_env, start_server
+from vbt_core.learn import load_model
+from vbt_core.learn.analysis import batch_values
 
-BLINDED = ("checkpoint", "policy", "algo", "dataset", "iql", "awac", "protocol", "evaluation", "success\":")
+# What a labeler's queue may say, and nothing else (as tests/app/labels/test_labels_api.py).
+NEXT_KEYS, ITEM_KEYS, TALLY_KEYS = {"item", "remaining", "tally"}, {"episode_id", "final", "recent"}, \
+    {"votes", "success", "failure"}
 
 
 @pytest.fixture(scope="module")
@@ -27,10 +36,12 @@ def server(tmp_path_factory):
 
 
 def start_worker(server, *args: str) -> subprocess.Popen:
-    log = open(server.data_dir.parent / f"worker-{time.monotonic_ns()}.log", "w")
-    return subprocess.Popen([sys.executable, "-m", "app.cli", "worker", "--heartbeat", "0.3", "--timeout", "2",
-                             *args], cwd=server.data_dir.parent, env=server_env(server), stdout=log,
-                            stderr=subprocess.STDOUT)
+    log = server.data_dir.parent / f"worker-{time.monotonic_ns()}.log"
+    worker = subprocess.Popen([sys.executable, "-m", "app.cli", "worker", "--heartbeat", "0.3", "--timeout", "2",
+                               *args], cwd=server.data_dir.parent, env=server_env(server), stdout=log.open("w"),
+                              stderr=subprocess.STDOUT)
+    worker.log = log
+    return worker
 
 
 def wait_job(server, job_id: int, until, timeout: float = 150) -> dict:
@@ -85,26 +96,40 @@ def test_worker_killed_mid_training_resumes_from_its_checkpoint(server):
 
 
 def test_cancel_stops_a_running_job(server):
+    """The worker stops training at once: with --once it exits (the queue is empty) long before
+    its 100,000 steps, saying it lost the job."""
     job = post_job(server, {**train_params(100_000), "seed": 5})
-    worker = start_worker(server)
+    worker = start_worker(server, "--once")
     try:
         wait_job(server, job["id"], lambda j: j["progress"] > 0)
         status, cancelled = server.request("POST", f"/api/jobs/{job['id']}/cancel", server.researcher)
         assert status == 200 and cancelled["status"] == "cancelled"
-        time.sleep(1.5)
+        assert worker.wait(timeout=30) == 0, "the worker kept training a cancelled job"
+        assert f"job {job['id']} lost" in worker.log.read_text()
         after = server.request("GET", f"/api/jobs/{job['id']}", server.researcher)[1]
         assert after["status"] == "cancelled" and after["progress"] < 0.01
         listed = server.request("GET", "/api/jobs", server.researcher)[1]
         assert [j["status"] for j in listed if j["id"] == job["id"]] == ["cancelled"]
     finally:
-        worker.terminate()
-        worker.wait(timeout=30)
+        if worker.poll() is None:
+            worker.kill()
+            worker.wait()
+
+
+def model_values(server, checkpoint: dict, episode_id: int):
+    """Q and V of the checkpoint's model, loaded here, over the stored episode."""
+    with open_store(server.database_url)() as session:
+        row = session.get(Checkpoint, checkpoint["id"])
+        data = load_transitions(session, [episode_id], {episode_id: bool(session.get(Episode, episode_id).success)})
+        return batch_values(load_model(row.path, row.step), data.episode(episode_id))
 
 
 def test_values_one_per_step_with_key_events(server):
+    """The values served are the model's, and the key-step means are the means at the events."""
     checkpoint = server.request("GET", "/api/checkpoints", server.researcher)[1][0]
     heldout = server.request("GET", "/api/research/datasets/d/episodes?split=heldout", server.researcher)[1]
     assert heldout
+    served = {}
     for episode in heldout:
         status, values = server.request("GET", f"/api/checkpoints/{checkpoint['id']}/values?episode={episode['id']}",
                                         server.researcher)
@@ -112,10 +137,19 @@ def test_values_one_per_step_with_key_events(server):
         stored = server.request("GET", f"/api/episodes/{episode['id']}", server.researcher)[1]
         assert len(values["q"]) == len(values["v"]) == values["num_steps"] == stored["num_steps"]
         assert values["key_events"] == stored["key_events"]
+        q, v = model_values(server, checkpoint, episode["id"])
+        np.testing.assert_allclose(values["q"], q, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(values["v"], v, rtol=1e-5, atol=1e-6)
+        served[episode["id"]] = values
     assert {e["kind"] for e in stored["key_events"]} >= {"missed_grasp", "recovery_open", "successful_grasp"}
     status, summary = server.request("GET", f"/api/checkpoints/{checkpoint['id']}/key-steps", server.researcher)
     assert status == 200 and summary["episodes"] == len(heldout)
     assert summary["key_steps"]["missed_grasp"]["q"]["n"] >= len(heldout)
+    for kind, at in summary["key_steps"].items():
+        for head in ("q", "v"):
+            found = [c[head][min(e["step"], c["num_steps"] - 1)] for c in served.values()
+                     for e in c["key_events"] if e["kind"] == kind]
+            assert at[head]["n"] == len(found) and at[head]["mean"] == pytest.approx(np.mean(found), rel=1e-5)
     status, hist = server.request("GET", f"/api/checkpoints/{checkpoint['id']}/q-histogram?bins=10", server.researcher)
     assert status == 200 and len(hist["edges"]) == 11 and sum(hist["heldout"]["counts"]) == hist["heldout"]["n"] > 0
     labeler = server.add_user("lara", "labeler")
@@ -130,25 +164,40 @@ def test_ab_evaluation_is_blinded_and_scored(server):
     vbt(server.data_dir, "worker", "--once")
     awac = server.request("GET", "/api/checkpoints", server.researcher)[1][-1]
     assert awac["algo"] == "awac"
-    job = post_job(server, {"kind": "evaluate", "checkpoint_ids": [iql, awac["id"]], "episodes": 3})
+    job = post_job(server, {"kind": "evaluate", "checkpoint_ids": [iql, awac["id"]], "episodes": 4})
     vbt(server.data_dir, "worker", "--once")
     status, results = server.request("GET", f"/api/evaluations/{job['id']}", server.researcher)
     assert status == 200 and results["status"] == "done" and results["progress"] == 1
-    assert sum(r["episodes"] for r in results["results"]) == 3
+    assert sum(r["episodes"] for r in results["results"]) == 4
     assert all(r["labeled"] == 0 and r["success_rate"] is None for r in results["results"])
+    with open_store(server.database_url)() as session:
+        ran = session.execute(select(EvaluationEpisode.episode_id, EvaluationEpisode.checkpoint_id, Episode.success)
+                              .join(Episode, Episode.id == EvaluationEpisode.episode_id)
+                              .where(EvaluationEpisode.job_id == job["id"])).all()
+    by_checkpoint = {c: [(e, s) for e, c2, s in ran if c2 == c] for c in {c for _, c, _ in ran}}
+    biggest = max(by_checkpoint.values(), key=len)
+    verdict = {e: e != biggest[0][0] for e, _, _ in ran}  # one failure in the largest group: a split
     voters = [server.add_user(f"voter{i}", "labeler") for i in range(3)]
     for voter in voters:
         while True:
-            status, item = server.request("GET", "/api/labels/next", voter)
-            assert status == 200
-            if item.get("item") is None:
+            status, body = server.request("GET", "/api/labels/next", voter)
+            assert status == 200 and set(body) == NEXT_KEYS and set(body["tally"]) == TALLY_KEYS, body
+            if body["item"] is None:
                 break
-            text = str(item).lower()
-            assert not any(word in text for word in BLINDED), item
-            episode = item["item"]["episode_id"]
+            assert set(body["item"]) == ITEM_KEYS, body["item"]
+            episode = body["item"]["episode_id"]
             assert server.request("GET", f"/api/episodes/{episode}", voter)[0] in (403, 404)
-            assert server.request("POST", f"/api/episodes/{episode}/votes", voter, {"success": True})[0] == 201
+            assert server.request("POST", f"/api/episodes/{episode}/votes", voter,
+                                  {"success": verdict.get(episode, True)})[0] == 201
     assert server.request("GET", f"/api/evaluations/{job['id']}", voters[0])[0] == 403
     results = server.request("GET", f"/api/evaluations/{job['id']}", server.researcher)[1]["results"]
-    assert sum(r["labeled"] for r in results) == 3
-    assert all(r["success_rate"] == 1.0 and r["sim_success_rate"] is not None for r in results)
+    assert sum(r["labeled"] for r in results) == 4
+    for row in results:
+        [checkpoint] = row["checkpoint_ids"]
+        labels = [verdict[e] for e, _ in by_checkpoint[checkpoint]]
+        p, n = np.mean(labels), len(labels)
+        assert row["success_rate"] == pytest.approx(p) and row["success_se"] == pytest.approx(np.sqrt(p * (1 - p) / n))
+        sim = [bool(s) for _, s in by_checkpoint[checkpoint]]
+        assert row["sim_success_rate"] == pytest.approx(np.mean(sim))
+        assert row["sim_success_se"] == pytest.approx(np.sqrt(np.mean(sim) * (1 - np.mean(sim)) / n))
+    assert any(0 < r["success_rate"] < 1 and r["success_se"] > 0 for r in results), "a split was scored"
