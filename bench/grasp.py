@@ -19,8 +19,7 @@ from vbt_core.sim import ShirtGraspEnv, SimConfig
 def attempt(env: ShirtGraspEnv, seed: int, on_shirt: bool) -> dict:
     env.reset(seed=seed)
     operator = ScriptedOperator(seed)
-    point = operator.noisy(env.privileged()["grasp_point"]) if on_shirt else operator.miss_point(env)
-    info = {}
+    point, info = operator.aim(env, on_shirt), {}
     for action in operator.pinch(env, point, lift=0.35):
         info = env.step(action)[4]
     return info

@@ -64,6 +64,10 @@ class ScriptedOperator:
     def noisy(self, point) -> np.ndarray:
         return np.asarray(point) + np.r_[self.rng.normal(0, self.approach_noise, 2), 0.0]
 
+    def aim(self, env: ShirtGraspEnv, on_shirt: bool) -> np.ndarray:
+        """Where a pinch goes: the shirt's middle with approach noise, or a near miss."""
+        return self.noisy(env.privileged()["grasp_point"]) if on_shirt else self.miss_point(env)
+
     def miss_point(self, env: ShirtGraspEnv) -> np.ndarray:
         """A point just beside the shirt: its open footprint 1-4 cm clear of the cloth."""
         vertices = env.privileged()["shirt_vertices"][:, :2]
@@ -107,8 +111,7 @@ class ScriptedOperator:
     def coverage(self, env: ShirtGraspEnv) -> Iterator[Action]:
         """Attempts in quick succession, on and beside the shirt, some lifted and released."""
         for _ in range(int(self.rng.integers(3, 6))):
-            on_shirt = self.rng.random() < 0.5
-            point = self.noisy(env.privileged()["grasp_point"]) if on_shirt else self.miss_point(env)
+            point = self.aim(env, on_shirt=self.rng.random() < 0.5)
             yield from self.pinch(env, point, lift=self.rng.uniform(0.03, 0.15))
             yield from self.set_gripper(0)
         if self.rng.random() < 0.5:

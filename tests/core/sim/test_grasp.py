@@ -35,8 +35,7 @@ def scripted_pinch(env, seed, on_shirt):
     its deliberate near miss; returns the aim point and the last info."""
     env.reset(seed=seed)
     operator = ScriptedOperator(seed)
-    point = operator.noisy(env.privileged()["grasp_point"]) if on_shirt else operator.miss_point(env)
-    info = {}
+    point, info = operator.aim(env, on_shirt), {}
     for action in operator.pinch(env, point, lift=0.35):
         info = env.step(action)[4]
     return point, info
