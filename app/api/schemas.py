@@ -260,6 +260,8 @@ class CheckpointOut(BaseModel):
     algo: str
     preset: str
     step: int
+    seed: int | None
+    beta: float | None
     created_at: UTCDatetime
 
 
@@ -305,9 +307,16 @@ class QHistograms(BaseModel):
 
 
 class PolicyResult(BaseModel):
+    """One checkpoint's rollouts; seed and beta are None for checkpoints registered before
+    checkpoints kept their config."""
+
+    checkpoint_id: int
     dataset: str
+    dataset_version: int
     algo: str
-    checkpoint_ids: list[int]
+    seed: int | None
+    step: int
+    beta: float | None
     episodes: int
     labeled: int
     success_rate: float | None = Field(description="labelers' majority, over labeled episodes")

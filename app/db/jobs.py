@@ -98,13 +98,14 @@ def list_jobs(session: Session, kind: str | None = None, limit: int = 100) -> li
     return list(session.scalars(query))
 
 
-def add_checkpoint(session: Session, job_id: int | None, dataset: str, version: int, algo: str, preset: str,
+def add_checkpoint(session: Session, job_id: int | None, dataset: str, version: int, config: dict,
                    step: int, path: str) -> Checkpoint:
-    """The checkpoint row for (path, step), created once (a re-run job finds it)."""
+    """The checkpoint row for (path, step) of a run of `config` (TrainConfig.to_dict()),
+    created once (a re-run job finds it)."""
     found = session.scalar(select(Checkpoint).where(Checkpoint.path == path, Checkpoint.step == step))
     if found is None:
-        found = Checkpoint(job_id=job_id, dataset=dataset, dataset_version=version, algo=algo, preset=preset,
-                           step=step, path=path)
+        found = Checkpoint(job_id=job_id, dataset=dataset, dataset_version=version, algo=config["algo"],
+                           preset=config["preset"], step=step, path=path, config=config)
         session.add(found)
         session.flush()
     return found

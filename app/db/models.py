@@ -293,6 +293,16 @@ class Checkpoint(Base):
     step: Mapped[int] = mapped_column(Integer)
     path: Mapped[str] = mapped_column(String(1024))
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    # The TrainConfig it was trained with (TrainConfig.to_dict()); None for rows made before.
+    config: Mapped[dict[str, Any] | None]
+
+    @property
+    def seed(self) -> int | None:
+        return None if self.config is None else self.config["seed"]
+
+    @property
+    def beta(self) -> float | None:
+        return None if self.config is None else self.config["beta"]
 
 
 # A job's checkpoint, the newest it saved: a subquery of the job's own SELECT, so a list of

@@ -1,6 +1,7 @@
 """Blinded A/B evaluation: episode i of job J runs the policy `assignment[i]` (uniform over
 the named checkpoints, drawn from the job's seed, so a job claimed again makes the same
-choices) in ShirtGraspEnv on scene seed `base_seed + i`. Each rollout goes through the one
+choices) in ShirtGraspEnv on scene seed `base_seed + i`, under the simulator config of that
+policy's own training data (camera size above all). Each rollout goes through the one
 episode loop under the `evaluation` protocol, is stored as an episode of the user
 "evaluator" and queued for labeling with kind "evaluation"; which policy ran lives only in
 `evaluation_episodes`."""
@@ -46,23 +47,28 @@ def run_evaluation(sessions: sessionmaker[Session], job_id: int, params: dict,
     with sessions() as session:
         checkpoints = {i: session.get(Checkpoint, i) for i in ids}
         done = set(session.scalars(select(EvaluationEpisode.index).where(EvaluationEpisode.job_id == job_id)))
-        config = sim_config_of(session, checkpoints[ids[0]])
+        configs = {i: sim_config_of(session, c) for i, c in checkpoints.items()}
     models = {i: load_model(c.path, c.step) for i, c in checkpoints.items()}
     recorder = EpisodeRecorder(sessions, EVALUATOR)
-    runner = EpisodeRunner(ShirtGraspEnv(config), sink=recorder)
-    for index in range(episodes):
-        if index in done:
-            continue
-        check()
-        checkpoint_id, seed = ids[int(picks[index])], int(params["base_seed"]) + index
-        result = runner.run(EVALUATION_PROTOCOL, seed, PolicyActor(models[checkpoint_id]))
-        episode_id = recorder.episode_id
-        recorder.complete(result)
-        with sessions.begin() as session:
-            session.add(EvaluationEpisode(job_id=job_id, index=index, episode_id=episode_id,
-                                          checkpoint_id=checkpoint_id, seed=seed))
-            enqueue(session, [episode_id], kind="evaluation")
-            # The server's queue refresh may have queued it first, as a collection episode.
-            session.execute(update(LabelRequest).where(LabelRequest.episode_id == episode_id)
-                            .values(kind="evaluation"))
-        on_progress((index + 1) / episodes)
+    envs = {config: ShirtGraspEnv(config) for config in set(configs.values())}  # one per simulator config
+    runners = {i: EpisodeRunner(envs[configs[i]], sink=recorder) for i in ids}
+    try:
+        for index in range(episodes):
+            if index in done:
+                continue
+            check()
+            checkpoint_id, seed = ids[int(picks[index])], int(params["base_seed"]) + index
+            result = runners[checkpoint_id].run(EVALUATION_PROTOCOL, seed, PolicyActor(models[checkpoint_id]))
+            episode_id = recorder.episode_id
+            recorder.complete(result)
+            with sessions.begin() as session:
+                session.add(EvaluationEpisode(job_id=job_id, index=index, episode_id=episode_id,
+                                              checkpoint_id=checkpoint_id, seed=seed))
+                enqueue(session, [episode_id], kind="evaluation")
+                # The server's queue refresh may have queued it first, as a collection episode.
+                session.execute(update(LabelRequest).where(LabelRequest.episode_id == episode_id)
+                                .values(kind="evaluation"))
+            on_progress((index + 1) / episodes)
+    finally:
+        for env in envs.values():
+            env.close()

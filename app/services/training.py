@@ -55,7 +55,7 @@ def train_on_dataset(sessions: sessionmaker[Session], data_dir: Path, dataset: s
     step = checkpoints.latest_step()
     checkpoints.close()
     with sessions.begin() as session:
-        return add_checkpoint(session, job_id, dataset, version, config.algo, config.preset, step,
+        return add_checkpoint(session, job_id, dataset, version, config.to_dict(), step,
                               str(workdir.resolve()))
 
 

@@ -234,7 +234,8 @@ $("key-refresh").addEventListener("click", async () => {
 async function showEvaluation(jobId) {
   evaluated = jobId;
   const r = await api(`/evaluations/${jobId}`);
-  $("eval-rows").replaceChildren(...r.results.map((p) => row([jobId, p.dataset, p.algo, p.episodes, p.labeled,
+  $("eval-rows").replaceChildren(...r.results.map((p) => row([jobId, p.checkpoint_id, `${p.dataset} v${p.dataset_version}`,
+    p.algo, p.seed ?? "n/a", p.step, p.beta ?? "n/a", p.episodes, p.labeled,
     pct(p.success_rate, p.success_se), pct(p.sim_success_rate, p.sim_success_se)])));
 }
 

@@ -90,10 +90,11 @@ def test_train_from_the_page_then_inspect_values(browser, server):
     page.locator("#job-rows tr", has_text="evaluate").get_by_role("button", name="Results").click()
     page.wait_for_selector("#eval-rows tr")
     cells = page.eval_on_selector_all("#eval-rows tr td", "tds => tds.map(t => t.textContent)")
-    assert cells[3:6] == ["2", "0", "n/a"]  # episodes, labeled, success by labelers
+    assert cells[2:9] == ["d v1", "iql", "0", "1500", "10", "2", "0"]  # dataset, algo, seed, steps, beta, episodes, labeled
+    assert cells[9] == "n/a"  # success by labelers: none labeled yet
     for i in range(3):
         voter = server.add_user(f"voter{i}", "labeler")
         while (item := server.request("GET", "/api/labels/next", voter)[1].get("item")) is not None:
             assert server.request("POST", f"/api/episodes/{item['episode_id']}/votes", voter, {"success": False})[0] == 201
-    page.wait_for_function("document.querySelector('#eval-rows tr td:nth-child(5)').textContent === '2'")
-    assert page.text_content("#eval-rows tr td:nth-child(6)") == "0.0% ± 0.0"
+    page.wait_for_function("document.querySelector('#eval-rows tr td:nth-child(9)').textContent === '2'")
+    assert page.text_content("#eval-rows tr td:nth-child(10)") == "0.0% ± 0.0"

@@ -192,8 +192,11 @@ def test_ab_evaluation_is_blinded_and_scored(server):
     assert server.request("GET", f"/api/evaluations/{job['id']}", voters[0])[0] == 403
     results = server.request("GET", f"/api/evaluations/{job['id']}", server.researcher)[1]["results"]
     assert sum(r["labeled"] for r in results) == 4
+    assert {r["checkpoint_id"] for r in results} == set(by_checkpoint)  # one row per checkpoint, never pooled
     for row in results:
-        [checkpoint] = row["checkpoint_ids"]
+        checkpoint = row["checkpoint_id"]
+        assert (row["dataset"], row["dataset_version"], row["seed"], row["beta"]) == ("d", 1, 0, 10.0)
+        assert row["algo"] == ("iql" if checkpoint == iql else "awac") and row["step"] == (400 if checkpoint == iql else 20)
         labels = [verdict[e] for e, _ in by_checkpoint[checkpoint]]
         p, n = np.mean(labels), len(labels)
         assert row["success_rate"] == pytest.approx(p) and row["success_se"] == pytest.approx(np.sqrt(p * (1 - p) / n))

@@ -1,0 +1,43 @@
+"""A/B evaluation runs each policy under the simulator its own training data came from, and
+scores each checkpoint on its own."""
+
+from __future__ import annotations
+
+from sqlalchemy import select
+
+from app.db.datasets import create_dataset
+from app.db.evaluations import evaluation_results
+from app.db.jobs import create_job
+from app.db.migrate import open_store
+from app.db.models import Episode, EvaluationEpisode
+from app.services.collection import collect_scripted
+from app.services.evaluation import run_evaluation
+from app.services.training import train_config, train_on_dataset
+from tests.app.worker.seed import TINY_NET
+from vbt_core.sim import ShirtGraspEnv, SimConfig
+
+
+def test_each_policy_runs_under_its_own_datas_simulator(tmp_path):
+    sessions = open_store(f"sqlite:///{tmp_path / 'vbt.db'}")
+    checkpoints = {}
+    for size, seeds in ((16, range(0, 2)), (24, range(2, 4))):
+        env = ShirtGraspEnv(SimConfig(image_height=size, image_width=size))
+        list(collect_scripted(sessions, env, "success", seeds))
+        env.close()
+        with sessions.begin() as session:
+            create_dataset(session, f"s{size}", {"success": 1.0}, steps=20, seed=0)
+        config = train_config({"algo": "bc", "steps": 2, "batch_size": 4, "net": TINY_NET})
+        checkpoints[size] = train_on_dataset(sessions, tmp_path, f"s{size}", config).id
+    params = {"checkpoint_ids": list(checkpoints.values()), "episodes": 6, "seed": 3, "base_seed": 100}
+    with sessions.begin() as session:
+        job_id = create_job(session, "evaluate", params).id
+    run_evaluation(sessions, job_id, params, on_progress=lambda share: None, check=lambda: None)
+    with sessions() as session:
+        ran = session.execute(select(EvaluationEpisode.checkpoint_id, Episode.sim_config)
+                              .join(Episode, Episode.id == EvaluationEpisode.episode_id)).all()
+        results = evaluation_results(session, job_id)
+    assert {c for c, _ in ran} == set(checkpoints.values()), "both policies ran"
+    for size, checkpoint in checkpoints.items():
+        assert {config["image_height"] for c, config in ran if c == checkpoint} == {size}
+    assert [(r["checkpoint_id"], r["dataset"], r["episodes"]) for r in results] == \
+        [(c, f"s{size}", sum(1 for c2, _ in ran if c2 == c)) for size, c in checkpoints.items()]
