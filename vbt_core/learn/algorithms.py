@@ -15,6 +15,9 @@ from importlib import import_module
 class Algorithm:
     name: str
     heads: tuple[str, ...]  # parameter subtrees besides "encoder"
+    # The critic whose Q the policy's advantage reads, so the Q that analysis shows is the Q
+    # that steered the policy: IQL weights by the target critic, AWAC by the online one.
+    advantage_critic: str | None = None  # "target" or "online"
 
     @property
     def learns_q(self) -> bool:
@@ -28,6 +31,6 @@ class Algorithm:
 
 ALGORITHMS = {a.name: a for a in (
     Algorithm("bc", ("actor",)),
-    Algorithm("awac", ("actor", "critic")),
-    Algorithm("iql", ("actor", "critic", "value")),
+    Algorithm("awac", ("actor", "critic"), advantage_critic="online"),
+    Algorithm("iql", ("actor", "critic", "value"), advantage_critic="target"),
 )}
