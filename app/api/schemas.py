@@ -213,6 +213,7 @@ class TrainJobIn(BaseModel):
     steps: int = Field(10_000, ge=1, le=10_000_000)
     seed: int = Field(0, ge=0)
     batch_size: int = Field(64, ge=1, le=4096)
+    awac_weights: Literal["clipped", "batch"] | None = Field(None, description="AWAC only; default clipped")
     net: NetIn | None = None
 
 

@@ -2,7 +2,8 @@
 
 - Q(s, a) by TD onto r + gamma * mask * min target Q(s', a'), a' ~ pi(s');
 - pi by likelihood weighted with exp(beta * (Q(s, a) - V(s))), V(s) = E_{a~pi} Q(s, a)
-  estimated from `awac_samples` draws, clipped at max_weight;
+  estimated from `awac_samples` draws, clipped at max_weight, or (awac_weights="batch",
+  rlkit's default) normalised over the batch: softmax(beta * A) times the batch size;
 - target Q soft-updated towards Q (learner.py).
 
 The losses are summed and stepped together. The encoder is trained by the Q loss; pi, and
@@ -15,7 +16,7 @@ import jax
 import jax.numpy as jnp
 
 from vbt_core.learn.learner import Update
-from vbt_core.learn.losses import actor_loss, advantage_weights, critic_loss
+from vbt_core.learn.losses import actor_loss, advantage_weights, batch_advantage_weights, critic_loss
 from vbt_core.learn.networks import Networks
 
 
@@ -37,7 +38,8 @@ def loss(params, target_critic, batch, key, config):
     pi_actions = jax.lax.stop_gradient(pi.sample(pi_key, config.awac_samples))
     q = nets.critic.apply(params["critic"], fixed, jnp.concatenate([actions[None], pi_actions])).min(0)
     advantages = q[0] - q[1:].mean(0)
-    weights = advantage_weights(advantages, config.beta, config.max_weight)
+    weights = (batch_advantage_weights(advantages, config.beta) if config.awac_weights == "batch"
+               else advantage_weights(advantages, config.beta, config.max_weight))
     pi_loss, pi_info = actor_loss(nets, params["actor"], fixed, actions, weights)
     return q_loss + pi_loss, {**q_info, **pi_info, "v": q[1:].mean(), "advantage": advantages.mean()}
 

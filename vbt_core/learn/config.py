@@ -92,6 +92,9 @@ class AugmentConfig:
 RESUMABLE_FIELDS = ("steps", "log_every", "checkpoint_every", "keep_checkpoints")
 
 
+WEIGHTINGS = ("clipped", "batch")
+
+
 def setting(default, help: str, choices: tuple | None = None):
     """A config field with its documentation (what `vbt train --help` shows) and, where only
     some values are allowed, those (the config checks them)."""
@@ -112,6 +115,9 @@ class TrainConfig:
     beta: float = setting(10.0, "inverse temperature, multiplies the advantage (config.py's docstring)")
     max_weight: float = setting(100.0, "advantage weights are clipped here")
     awac_samples: int = setting(4, "actions drawn from pi to estimate V = E_pi Q in AWAC")
+    awac_weights: str = setting("clipped", "AWAC's advantage weights: 'clipped', exp(beta A) clipped at "
+                                "max_weight (as IQL's), or 'batch', the softmax of beta A over the batch "
+                                "times its size (rlkit's AWAC default)", choices=WEIGHTINGS)
     augment: AugmentConfig = field(default_factory=AugmentConfig, metadata={"help": "image augmentation strengths"})
     net: NetConfig | None = setting(None, "the network; None: the preset's")
     log_every: int = setting(100, "steps between metric records")

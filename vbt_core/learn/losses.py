@@ -16,6 +16,12 @@ def advantage_weights(advantages: jax.Array, beta: float, max_weight: float) -> 
     return jax.lax.stop_gradient(jnp.minimum(jnp.exp(beta * advantages), max_weight))
 
 
+def batch_advantage_weights(advantages: jax.Array, beta: float) -> jax.Array:
+    """softmax(beta * A) over the batch, times the batch size (mean 1): rlkit's AWAC, which
+    normalises over the batch instead of clipping."""
+    return jax.lax.stop_gradient(jax.nn.softmax(beta * advantages) * advantages.shape[0])
+
+
 def actor_loss(nets: Networks, params, features, actions, weights):
     """-mean_i w_i log pi(a_i | s_i): BC with w = 1, AWAC and IQL with advantage weights."""
     log_probs = nets.actor.apply(params, features).log_prob(actions)

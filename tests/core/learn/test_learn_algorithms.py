@@ -1,11 +1,16 @@
 """Known answers on tiny problems with vector observations (same networks, same updates)."""
 
+from dataclasses import replace
+
+import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from vbt_core.learn import TrainConfig, train
+from vbt_core.learn.losses import batch_advantage_weights
 from vbt_core.learn.model import Model
 
-from .conftest import CHAIN_GAMMA, chain_actions, chain_states
+from .conftest import CHAIN_GAMMA, chain_actions, chain_config, chain_states
 from .sources import TINY_MLP, Scripted, iql_fixed_point
 
 
@@ -45,3 +50,16 @@ def test_bc_recovers_a_deterministic_scripted_policy(tmp_path):
     assert np.abs(got[:, :3] - want[:, :3]).mean() < 0.003  # metres, of steps up to 5 cm
     assert (got[:, 3] == want[:, 3]).mean() > 0.97
     assert (got[:, 4] == want[:, 4]).mean() > 0.97
+
+
+def test_awac_with_weights_normalised_over_the_batch(chain, chain_models, tmp_path):
+    """rlkit's AWAC weighting: softmax(beta * A) over the batch, times its size."""
+    advantages = jnp.array([0.0, np.log(2.0) / 10.0, 0.0, -1.0])
+    weights = np.asarray(batch_advantage_weights(advantages, beta=10.0))
+    assert weights.mean() == pytest.approx(1.0) and weights[1] / weights[0] == pytest.approx(2.0, rel=1e-5)
+    config = replace(chain_config("awac", 2000), awac_weights="batch")
+    model = Model(config, train(config, chain.source, tmp_path).params)
+    obs = chain_states(chain)
+    assert (model.pi(obs)["mean"][:, 0] > chain_models["bc"].pi(obs)["mean"][:, 0] + 0.02).all()
+    with pytest.raises(ValueError, match="awac_weights"):
+        TrainConfig(awac_weights="softmax")
