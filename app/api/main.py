@@ -8,7 +8,7 @@ from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
 from sqlalchemy.orm import Session, sessionmaker
 
-from app.api.routes import checkpoints, episodes, evaluations, health, jobs, labels, research, users
+from app.api.routes import checkpoints, datasets, episodes, evaluations, health, jobs, labels, research, users
 
 STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
 
@@ -17,7 +17,7 @@ def create_app(sessions: sessionmaker[Session], cockpit_url: str = "") -> FastAP
     app = FastAPI(title="VBT Studio", version="0.1.0")
     app.state.sessions = sessions
     app.state.cockpit_url = cockpit_url
-    for module in (health, users, episodes, labels, jobs, checkpoints, evaluations, research):
+    for module in (health, users, episodes, labels, datasets, jobs, checkpoints, evaluations, research):
         app.include_router(module.router, prefix="/api")
 
     @app.get("/api/config", tags=["health"])

@@ -99,6 +99,19 @@ class DatasetOut(BaseModel):
         return data
 
 
+class DatasetEpisodeOut(BaseModel):
+    id: int
+    protocol: str
+    num_steps: int
+    split: Split
+    label: bool | None = Field(description="success under the dataset's label source; its rewards follow it")
+
+
+class DatasetDetail(DatasetOut):
+    """One dataset version in full (`GET /datasets/{name}`)."""
+    episodes: list[DatasetEpisodeOut] = Field(description="train first, then held out, each by id")
+
+
 class Health(BaseModel):
     status: Literal["ok"]
     database: str

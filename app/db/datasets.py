@@ -13,7 +13,7 @@ from collections.abc import Callable, Mapping, Sequence
 from sqlalchemy import select
 from sqlalchemy.orm import InstrumentedAttribute, Session
 
-from app.db.models import Dataset, DatasetEpisode, Episode
+from app.db.models import SPLITS, Dataset, DatasetEpisode, Episode
 from app.db.queries import next_dataset_version
 from app.db.votes import majority_labels
 from vbt_core.data.mixing import EpisodeSummary, plan_dataset
@@ -81,3 +81,17 @@ def create_dataset(session: Session, name: str, mix: Mapping[str, float], steps:
     session.add(dataset)
     session.flush()
     return dataset
+
+
+def dataset_members(session: Session, dataset: Dataset, split: str | None = None) -> list[dict]:
+    """The dataset's episodes (or one split's), train first then held out, each by id: its id,
+    protocol, steps, split and label under the dataset's label source (None: none there)."""
+    query = (select(Episode.id, Episode.protocol, Episode.num_steps, DatasetEpisode.split)
+             .join(DatasetEpisode, DatasetEpisode.episode_id == Episode.id)
+             .where(DatasetEpisode.dataset_id == dataset.id))
+    if split is not None:
+        query = query.where(DatasetEpisode.split == split)
+    rows = sorted(session.execute(query), key=lambda r: (SPLITS.index(r.split), r.id))
+    labels = episode_labels(session, [r.id for r in rows], dataset.label_source)
+    return [{"id": r.id, "protocol": r.protocol, "num_steps": r.num_steps, "split": r.split,
+             "label": labels.get(r.id)} for r in rows]

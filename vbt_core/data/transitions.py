@@ -23,6 +23,12 @@ Batch = dict[str, object]
 "next_observations": {key: array}}; observation arrays are (B, FRAME_STACK, ...)."""
 
 
+def rewards_and_masks(terminated: np.ndarray, success: bool) -> tuple[np.ndarray, np.ndarray]:
+    """One episode's rewards (from its episode-level label, by `episode_rewards`) and bootstrap
+    masks (0 where it terminated): what training learns from, and what export writes."""
+    return episode_rewards(len(terminated), success), 1.0 - np.asarray(terminated).astype(np.float32)
+
+
 def stack_indices(num_steps: int, offset: int = 0, stack: int = FRAME_STACK) -> np.ndarray:
     """(num_steps + 1, stack) rows of observation positions, oldest first, for o_0..o_T of one
     episode whose o_0 sits at `offset`; positions before o_0 repeat o_0."""
@@ -63,9 +69,9 @@ class TransitionDataset:
         self._obs_index = np.concatenate(obs_rows)
         self._next_index = np.concatenate(next_rows)
         self.actions = np.concatenate([e.actions for e in episodes]).astype(np.float32, copy=False)
-        self.rewards = np.concatenate([episode_rewards(e.num_steps, bool(success[e.episode_id]))
-                                       for e in episodes])
-        self.masks = np.concatenate([1.0 - e.terminated.astype(np.float32) for e in episodes])
+        targets = [rewards_and_masks(e.terminated, bool(success[e.episode_id])) for e in episodes]
+        self.rewards = np.concatenate([rewards for rewards, _ in targets])
+        self.masks = np.concatenate([masks for _, masks in targets])
 
     def __len__(self) -> int:
         return len(self.actions)

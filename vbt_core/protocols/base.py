@@ -21,6 +21,8 @@ class Guide:
 
 class Protocol:
     name: str = ""
+    # What an episode of this protocol sets out to do, in one sentence (an exported task string).
+    instruction: str = ""
     phases: tuple[str, ...] = ()
     prompts: Mapping[str, str] = {}
 

@@ -11,6 +11,7 @@ CLOSES = (MISSED_GRASP, SUCCESSFUL_GRASP, HELD_GRASP)
 
 class CoverageProtocol(Protocol):
     name = "coverage"
+    instruction = "Make many grasp attempts at the shirt in quick succession: grasp, release, re-grasp."
     phases = ("attempts",)
     prompts = {
         "attempts": "Make many grasp attempts in quick succession: grasp, release, re-grasp. "

@@ -8,6 +8,7 @@ from vbt_core.protocols.base import Protocol
 
 class EvaluationProtocol(Protocol):
     name = "evaluation"
+    instruction = "Grasp the shirt and lift it off the table."
     phases = ("policy",)
     prompts = {"policy": "A trained policy acts; nobody steers."}
 

@@ -9,6 +9,7 @@ MIN_TOUCHING_STEPS = 5
 
 class PlayProtocol(Protocol):
     name = "play"
+    instruction = "Push, drag, lift and roll the objects and the shirt on the table."
     phases = ("play",)
     prompts = {
         "play": "Play: push, drag, lift and roll the objects and the shirt. No need to do the task.",

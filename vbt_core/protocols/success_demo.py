@@ -8,6 +8,7 @@ from vbt_core.protocols.events import MISSED_GRASP, SUCCESSFUL_GRASP
 
 class SuccessProtocol(Protocol):
     name = "success"
+    instruction = "Grasp the shirt and lift it off the table."
     phases = ("grasp", "done")
     prompts = {
         "grasp": "Grasp the shirt and lift it off the table, as directly as you can.",

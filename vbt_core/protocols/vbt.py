@@ -8,6 +8,7 @@ from vbt_core.protocols.events import MISSED_GRASP, RECOVERY_OPEN, SUCCESSFUL_GR
 
 class VBTProtocol(Protocol):
     name = "vbt"
+    instruction = "Miss a grasp beside the shirt on purpose, recover, then grasp the shirt and lift it off the table."
     phases = ("failure", "recovery", "success", "done")
     prompts = {
         "failure": "Phase 1 of 3: fail on purpose: close the gripper just beside the shirt and start to lift.",

@@ -1,0 +1,55 @@
+"""Datasets for researchers: every version, one version in full, and its export as LeRobot
+v3.0 (a zip of the dataset folder) or robomimic HDF5, streamed from the file the first
+request for that version, split and format wrote (app/services/export.py)."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from fastapi import APIRouter, HTTPException, Query, Request, status
+from fastapi.responses import FileResponse
+
+from app.api.deps import ResearcherUser, SessionDep
+from app.api.schemas import DatasetDetail, DatasetOut
+from app.db.datasets import dataset_members
+from app.db.queries import get_dataset, list_datasets
+from app.services.export import EXPORT_SPLITS, FORMATS, ExportRequest, cached_export
+
+router = APIRouter(prefix="/datasets", tags=["datasets"])
+MEDIA_TYPES = {"lerobot": "application/zip", "robomimic": "application/x-hdf5"}
+
+
+def _not_found(error: LookupError) -> HTTPException:
+    return HTTPException(status.HTTP_404_NOT_FOUND, str(error))
+
+
+@router.get("", response_model=list[DatasetOut])
+def datasets(session: SessionDep, _: ResearcherUser):
+    """Every version of every dataset, by name then version."""
+    return list_datasets(session)
+
+
+@router.get("/{name}", response_model=DatasetDetail)
+def dataset(name: str, session: SessionDep, _: ResearcherUser,
+            version: int | None = Query(None, ge=1, description="default: the latest")):
+    try:
+        found = get_dataset(session, name, version)
+    except LookupError as error:
+        raise _not_found(error) from None
+    return {**DatasetOut.model_validate(found).model_dump(), "episodes": dataset_members(session, found)}
+
+
+@router.get("/{name}/export", response_class=FileResponse,
+            responses={200: {"content": {media: {} for media in MEDIA_TYPES.values()}}})
+def export(name: str, request: Request, _: ResearcherUser,
+           format_: Literal[*FORMATS] = Query(alias="format", description="; ".join(f"{k}: {v}" for k, v in FORMATS.items())),
+           split: Literal[*EXPORT_SPLITS] = Query("all"),
+           version: int | None = Query(None, ge=1, description="default: the latest"),
+           video: bool = Query(False, description="lerobot only: an mp4 per camera instead of PNG images")):
+    try:
+        path, _plan = cached_export(request.app.state.sessions, ExportRequest(name, format_, split, version, video))
+    except LookupError as error:
+        raise _not_found(error) from None
+    except ValueError as error:
+        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, str(error)) from None
+    return FileResponse(path, media_type=MEDIA_TYPES[format_], filename=path.name)

@@ -1,0 +1,181 @@
+"""Export a dataset version (one split, or all of it) as LeRobot v3.0 or robomimic HDF5.
+
+Episodes are read a few at a time and written as they come (vbt_core.data.lerobot and
+.robomimic), so memory does not grow with the dataset. Everything is written to a
+`.partial-<pid>-<random>` path beside the destination and renamed into place when complete:
+an export that is interrupted (client gone, process killed) leaves only a partial path,
+which nothing serves and a later export clears once its process is gone. The API's exports
+are kept under <data_dir>/exports/, one file per dataset version, split, format (and video),
+so a second request streams the file the first one wrote; datasets never change, so neither
+do their exports.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+import shutil
+import zipfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session, sessionmaker
+
+from app.db.datasets import dataset_members, episode_labels
+from app.db.loading import episodes_spec
+from app.db.models import SPLITS, Dataset, Episode
+from app.db.queries import get_dataset
+from app.db.stored_episodes import stored_episodes
+from app.settings import get_settings
+from vbt_core.data.lerobot import CODEBASE_VERSION, LeRobotWriter, whole_fps
+from vbt_core.data.robomimic import RobomimicWriter
+
+# Each format and the version of its layout that we write.
+FORMATS = {"lerobot": f"LeRobot dataset {CODEBASE_VERSION}", "robomimic": "robomimic HDF5 (v0.3 layout)"}
+EXPORT_SPLITS = (*SPLITS, "all")
+Progress = Callable[[int], None]  # called with the steps just written
+
+
+@dataclass(frozen=True)
+class ExportRequest:
+    name: str
+    format: str
+    split: str = "all"
+    version: int | None = None  # None: the latest
+    video: bool = False  # LeRobot only: mp4 per camera instead of embedded PNGs
+
+    def __post_init__(self) -> None:
+        if self.format not in FORMATS:
+            raise ValueError(f"format: expected one of {', '.join(FORMATS)}, got {self.format!r}")
+        if self.split not in EXPORT_SPLITS:
+            raise ValueError(f"split: expected one of {', '.join(EXPORT_SPLITS)}, got {self.split!r}")
+        if self.video and self.format != "lerobot":
+            raise ValueError("video: only the lerobot format stores videos")
+
+
+@dataclass(frozen=True)
+class ExportPlan:
+    """What one request exports: the dataset version, its episodes (id -> split) and steps."""
+
+    dataset: Dataset
+    splits: dict[int, str]
+    labels: dict[int, bool]
+    steps: int
+
+    def file_name(self, request: ExportRequest) -> str:
+        video = "-video" if request.video else ""
+        suffix = "zip" if request.format == "lerobot" else "hdf5"
+        return f"{self.dataset.name}-v{self.dataset.version}-{request.split}-{request.format}{video}.{suffix}"
+
+
+def plan_export(session: Session, request: ExportRequest) -> ExportPlan:
+    """LookupError naming the dataset, version or split that has nothing to export."""
+    dataset = get_dataset(session, request.name, request.version)
+    members = dataset_members(session, dataset, None if request.split == "all" else request.split)
+    if not members:
+        raise LookupError(f"split: dataset {dataset.name!r} version {dataset.version} has no {request.split} episodes")
+    splits = {m["id"]: m["split"] for m in members}
+    return ExportPlan(dataset, splits, episode_labels(session, list(splits), dataset.label_source),
+                      sum(m["num_steps"] for m in members))
+
+
+def _fps(configs: list[dict]) -> int:
+    """The one frame rate the episodes were recorded at: their control rate."""
+    if any("timestep" not in c or "substeps" not in c for c in configs):
+        raise ValueError("sim_config: some episodes record no timestep and substeps, so no frame rate")
+    rates = {whole_fps(c["timestep"] * c["substeps"]) for c in configs}
+    if len(rates) != 1:
+        raise ValueError(f"fps: the episodes were recorded at {sorted(rates)} frames per second; LeRobot needs one")
+    return rates.pop()
+
+
+def _write(session: Session, request: ExportRequest, plan: ExportPlan, dest: Path, progress: Progress | None) -> None:
+    ids = list(plan.splits)
+    spec = episodes_spec(session, ids)
+    configs = list(session.scalars(select(Episode.sim_config).where(Episode.id.in_(ids))))
+    if request.format == "lerobot":
+        writer = LeRobotWriter(dest, spec, _fps(configs), request.video)
+    else:
+        writer = RobomimicWriter(dest, spec, configs[0])
+    for episode in stored_episodes(session, plan.splits, plan.labels, plan.dataset.label_source,
+                                   physics=request.format == "robomimic"):
+        writer.add(episode)
+        if progress is not None:
+            progress(episode.num_steps)
+    writer.close()
+
+
+def _partial(dest: Path) -> Path:
+    return dest.with_name(f".{dest.name}.partial-{os.getpid()}-{secrets.token_hex(4)}")
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        path.unlink(missing_ok=True)
+
+
+def _clear_abandoned(directory: Path) -> None:
+    """Remove partial exports whose process is gone (killed mid-export)."""
+    for path in directory.glob(".*.partial-*"):
+        pid = path.name.rsplit(".partial-", 1)[1].split("-")[0]
+        if not pid.isdigit():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            _remove(path)
+        except PermissionError:
+            pass  # alive, someone else's
+
+
+def write_export(sessions: sessionmaker[Session], request: ExportRequest, dest: Path,
+                 progress: Progress | None = None) -> ExportPlan:
+    """Write the export to `dest` (LeRobot: a folder; robomimic: a file), which must not exist."""
+    dest = Path(dest)
+    if dest.exists():
+        raise ValueError(f"out: {dest} exists already; name a new path")
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    with sessions() as session:
+        plan = plan_export(session, request)
+        partial = _partial(dest)
+        try:
+            _write(session, request, plan, partial, progress)
+            partial.rename(dest)
+        finally:
+            _remove(partial)
+    return plan
+
+
+def cached_export(sessions: sessionmaker[Session], request: ExportRequest) -> tuple[Path, ExportPlan]:
+    """The export as one file under <data_dir>/exports/ (LeRobot's folder zipped, stored:
+    its PNGs are compressed already), written on the first request and reused after."""
+    directory = get_settings().data_dir / "exports"
+    directory.mkdir(parents=True, exist_ok=True)
+    with sessions() as session:
+        plan = plan_export(session, request)
+        path = directory / plan.file_name(request)
+        if path.exists():
+            return path, plan
+        _clear_abandoned(directory)
+        partial, folder = _partial(path), _partial(path.with_suffix(""))
+        try:
+            if request.format == "lerobot":
+                _write(session, request, plan, folder, None)
+                _zip(folder, partial, top=path.stem)
+            else:
+                _write(session, request, plan, partial, None)
+            partial.rename(path)
+        finally:
+            _remove(partial)
+            _remove(folder)
+    return path, plan
+
+
+def _zip(folder: Path, dest: Path, top: str) -> None:
+    with zipfile.ZipFile(dest, "w", compression=zipfile.ZIP_STORED) as archive:
+        for path in sorted(p for p in folder.rglob("*") if p.is_file()):
+            archive.write(path, f"{top}/{path.relative_to(folder).as_posix()}")
