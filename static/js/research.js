@@ -2,6 +2,7 @@
 // events and both cameras at the hovered step, key-step averages, train vs held-out Q
 // histograms, and blinded A/B evaluations. Every number comes from a GET endpoint.
 import { $, api, image, login, row, setImage } from "./api.js";
+import { showDatasets } from "./datasets.js";
 import uPlot from "/vendor/uplot/uPlot.esm.js";
 
 const COLORS = ["#c0392b", "#2471a3", "#229954", "#7d3c98", "#d68910", "#17a589"];
@@ -251,6 +252,7 @@ $("eval-form").addEventListener("submit", async (event) => {
 
 login(async () => {
   $("research").hidden = false;
+  await showDatasets();
   await refreshJobs();
   await refreshCheckpoints();
   setInterval(() => refreshJobs().catch((e) => { $("status").textContent = e.message; }), 2000);

@@ -28,9 +28,18 @@ def feature_stats(values: np.ndarray) -> Stats:
 
 
 def image_stats(frames: np.ndarray) -> Stats:
-    """Per-channel statistics of uint8 (N, H, W, 3) frames, in [0, 1], shaped (3, 1, 1)."""
-    per_channel = feature_stats(frames.reshape(-1, frames.shape[-1]))
-    stats = {name: (value / 255.0).reshape(-1, 1, 1) for name, value in per_channel.items() if name != "count"}
+    """Per-channel statistics of uint8 (N, H, W, 3) frames, in [0, 1], shaped (3, 1, 1); from
+    each channel's histogram of 256 levels, exact and far cheaper than sorting the pixels."""
+    pixels = frames.reshape(-1, frames.shape[-1])
+    histograms = np.stack([np.bincount(pixels[:, c], minlength=256) for c in range(pixels.shape[1])])
+    levels = np.arange(256, dtype=np.float64)
+    mean = histograms @ levels / len(pixels)
+    cdf = np.cumsum(histograms, axis=1) / len(pixels)
+    present = histograms > 0
+    stats = {"min": present.argmax(1).astype(np.float64), "max": 255.0 - present[:, ::-1].argmax(1),
+             "mean": mean, "std": np.sqrt(np.maximum(histograms @ levels**2 / len(pixels) - mean**2, 0.0))}
+    stats.update({name: (cdf >= q).argmax(1).astype(np.float64) for name, q in QUANTILES.items()})
+    stats = {name: (value / 255.0).reshape(-1, 1, 1) for name, value in stats.items()}
     stats["count"] = np.array([len(frames)])
     return stats
 

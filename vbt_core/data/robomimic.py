@@ -78,13 +78,22 @@ class RobomimicWriter:
         self._states(demo, episode.physics)
         for key, spec in self.spec.observation_spec().items():
             if spec.dtype == "uint8":
-                values = episode.decoded(key)
+                self._frames(demo, key, episode.decoded(key))
             else:
                 values = np.asarray(getattr(episode, key), np.float32).reshape(steps + 1, -1)
-            demo.create_dataset(f"obs/{key}", data=values[:-1])
-            demo.create_dataset(f"next_obs/{key}", data=values[1:])
+                demo.create_dataset(f"obs/{key}", data=values[:-1])
+                demo.create_dataset(f"next_obs/{key}", data=values[1:])
         self.masks[MASKS[episode.split]].append(name)
         self.total += steps
+
+    @staticmethod
+    def _frames(demo: h5py.Group, key: str, frames: np.ndarray) -> None:
+        """A camera's T + 1 frames stored once; obs and next_obs are views of rows 0..T-1 and 1..T."""
+        stored = demo.create_dataset(f"frames/{key}", data=frames)
+        for group, rows in (("obs", slice(0, -1)), ("next_obs", slice(1, None))):
+            layout = h5py.VirtualLayout((len(frames) - 1, *frames.shape[1:]), frames.dtype)
+            layout[:] = h5py.VirtualSource(".", stored.name, shape=frames.shape, dtype=frames.dtype)[rows]
+            demo.create_virtual_dataset(f"{group}/{key}", layout)
 
     @staticmethod
     def _states(demo: h5py.Group, blobs: list[bytes]) -> None:

@@ -32,8 +32,11 @@ def stored(session, episode_id: int) -> dict:
     steps = session.scalars(select(Step).where(Step.episode_id == episode_id).order_by(Step.index)).all()
     frames = session.scalars(select(Frame).where(Frame.episode_id == episode_id).order_by(Frame.index)).all()
     episode = session.get(Episode, episode_id)
+    sources = session.scalars(select(Dataset.label_source).join(DatasetEpisode)
+                              .where(DatasetEpisode.episode_id == episode_id)).all()
     return {
         "protocol": episode.protocol, "seed": episode.seed, "success": episode.success,
+        "label_source": sources[0] if len(set(sources)) == 1 else None,
         "actions": np.array([[getattr(s, f) for f in ACTION_FIELDS] for s in steps], np.float32),
         "terminal": np.array([s.terminal for s in steps]), "truncated": np.array([s.truncated for s in steps]),
         "states": [decode_physics(s.physics) for s in steps],
@@ -105,7 +108,7 @@ def check_lerobot(root: Path, sessions, name: str = "d", split: str = "all") -> 
             assert data["key_event"][rows] == events
             assert [(e["step"], e["kind"]) for e in row["key_events"]] == truth["key_events"]
             assert row["votes"] == truth["votes"] and row["protocol"] == truth["protocol"]
-            assert row["label_source"] == "majority" and row["simulator_success"] is truth["success"]
+            assert row["label_source"] == truth["label_source"] and row["simulator_success"] is truth["success"]
             task = PROTOCOLS[truth["protocol"]].instruction
             assert row["tasks"] == [task] and {tasks[i] for i in data["task_index"][rows]} == {task}
             for camera in CAMERAS:

@@ -1,0 +1,50 @@
+"""The research page's datasets table in headless Chromium against a real `vbt serve`: each
+dataset is listed with its Export buttons, and the files they download match the store."""
+
+from __future__ import annotations
+
+import zipfile
+
+import pytest
+
+from app.db.migrate import open_store
+from tests.app.export.checks import check_lerobot, check_robomimic
+from tests.app.worker.seed import seed_store
+from tests.conftest import start_server
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    root = tmp_path_factory.mktemp("research-export")
+    seed_store(root / "vbt-data")
+    live = start_server(root, "--no-worker")
+    yield live
+    live.stop()
+
+
+def test_export_buttons_download_the_dataset(browser, server, tmp_path):
+    sessions = open_store(server.database_url)
+    page = browser.new_page(accept_downloads=True)
+    page.goto(server.api + "/research.html")
+    page.fill("#token", server.add_user("rosa", "researcher"))
+    page.click("#login-form button")
+    page.wait_for_selector("#dataset-rows tr")
+    cells = page.eval_on_selector_all("#dataset-rows tr td", "tds => tds.map(t => t.textContent)")
+    assert cells[:2] == ["d", "1"] and cells[5] == "simulator"
+
+    with page.expect_download() as download:
+        page.click("#dataset-rows button[data-format=lerobot]")
+    assert download.value.suggested_filename == "d-v1-all-lerobot.zip"
+    download.value.save_as(tmp_path / "d.zip")
+    with zipfile.ZipFile(tmp_path / "d.zip") as archive:
+        archive.extractall(tmp_path)
+    check_lerobot(tmp_path / "d-v1-all-lerobot", sessions)
+    page.wait_for_function("document.querySelector('.export-status').textContent.startsWith('downloaded')")
+
+    page.select_option("#dataset-rows .export-split", "heldout")
+    with page.expect_download() as download:
+        page.click("#dataset-rows button[data-format=robomimic]")
+    assert download.value.suggested_filename == "d-v1-heldout-robomimic.hdf5"
+    download.value.save_as(tmp_path / "heldout.hdf5")
+    check_robomimic(tmp_path / "heldout.hdf5", sessions, split="heldout")
+    sessions.kw["bind"].dispose()
