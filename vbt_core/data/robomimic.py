@@ -10,6 +10,9 @@
                         with next_obs t; the state before the first action is the seed's reset)
         obs/<key>       observation t, next_obs/<key> observation t + 1: images uint8 (T, H, W, 3),
                         low-dimensional keys float32 (T, D) (robomimic wants a feature axis)
+        frames/<camera> the camera's T + 1 frames, stored once: obs/<camera> and next_obs/<camera>
+                        are virtual datasets over its rows 0..T-1 and 1..T, which h5py reads as
+                        ordinary arrays (half the file a second copy would take)
     mask/train, mask/valid   demo names of the dataset's train and held-out splits
 
 States are written as the store keeps them: each is one zlib stream, which is what HDF5's

@@ -10,6 +10,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from app.services.export import ExportRequest, write_export
+from vbt_core.data import lerobot
 from tests.app.export.checks import check_lerobot, check_robomimic, members, stored, training_targets
 
 
@@ -41,6 +42,17 @@ def test_lerobot_video_export_matches_the_store(sessions, tmp_path):
     assert feature["dtype"] == "video" and feature["info"]["video.codec"] == "h264"
     data = pq.read_schema(next((tmp_path / "d-video" / "data").glob("*/*.parquet")))
     assert "observation.images.overhead" not in data.names  # the frames are in the mp4s only
+
+
+def test_lerobot_files_roll_over_past_their_size(sessions, tmp_path, monkeypatch):
+    monkeypatch.setattr(lerobot, "DATA_FILE_MB", 0)  # every episode past the first starts a new file
+    monkeypatch.setattr(lerobot, "VIDEO_FILE_MB", 0)
+    root = _export(sessions, tmp_path / "rolled", "lerobot", video=True)
+    info = check_lerobot(root, sessions)
+    episodes = pq.read_table(root / "meta" / "episodes" / "chunk-000" / "file-000.parquet").to_pylist()
+    assert [e["data/file_index"] for e in episodes] == list(range(info["total_episodes"]))
+    assert [e["videos/observation.images.wrist/from_timestamp"] for e in episodes] == [0.0] * len(episodes)
+    assert len(list((root / "data" / "chunk-000").iterdir())) == info["total_episodes"]
 
 
 def test_robomimic_export_matches_the_store(sessions, tmp_path):

@@ -18,6 +18,7 @@ import pytest
 
 from app.services.export import ExportRequest, write_export
 from tests.app.export.checks import members, stored
+from vbt_core.data import lerobot
 
 READERS_PYTHON = os.environ.get("VBT_EXPORT_READERS_PYTHON")
 pytestmark = pytest.mark.skipif(not READERS_PYTHON, reason="set VBT_EXPORT_READERS_PYTHON to a python with "
@@ -29,12 +30,13 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 root, backend = sys.argv[1], sys.argv[2]
 ds = LeRobotDataset("vbt/d", root=root, video_backend=backend, delta_timestamps={"action": [0.0, 0.1]})
 item = ds[1]
+last = ds[len(ds) - 1]
 batch = next(iter(torch.utils.data.DataLoader(ds, batch_size=8)))
 from importlib.metadata import version
 print(json.dumps({"version": version("lerobot"), "frames": len(ds), "episodes": ds.num_episodes,
                   "action": item["action"].tolist(), "wrist": (item["observation.images.wrist"] * 255).tolist(),
                   "task": item["task"], "batch": list(batch["observation.images.overhead"].shape),
-                  "reward": float(item["next.reward"])}))
+                  "reward": float(item["next.reward"]), "last_action": last["action"][0].tolist()}))
 """
 
 ROBOMIMIC = """
@@ -65,8 +67,11 @@ def run_reader(package: str, script: str, *args: str) -> dict:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize("video", [False, True])
-def test_lerobot_dataset_opens_the_export(sessions, tmp_path, video):
+@pytest.mark.parametrize("video, rolled", [(False, False), (True, False), (True, True)])
+def test_lerobot_dataset_opens_the_export(sessions, tmp_path, monkeypatch, video, rolled):
+    if rolled:  # a new data and video file for each episode, as a large dataset gets them
+        monkeypatch.setattr(lerobot, "DATA_FILE_MB", 0)
+        monkeypatch.setattr(lerobot, "VIDEO_FILE_MB", 0)
     write_export(sessions, ExportRequest("d", "lerobot", video=video), tmp_path / "d")
     got = run_reader("lerobot", LEROBOT, str(tmp_path / "d"), "pyav")
     with sessions() as session:
@@ -80,6 +85,9 @@ def test_lerobot_dataset_opens_the_export(sessions, tmp_path, video):
     assert np.abs(wrist - first["wrist"][1]).mean() < (8 if video else 1e-3)
     assert got["task"].startswith("Miss a grasp") and got["batch"] == [8, 3, 32, 32]
     assert got["reward"] == pytest.approx(-0.01)
+    with sessions() as session:
+        final = stored(session, rows[-1][0])
+    np.testing.assert_allclose(got["last_action"], final["actions"][-1], atol=1e-6)
 
 
 def test_robomimic_sequence_dataset_opens_the_export(sessions, tmp_path):
