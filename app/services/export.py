@@ -23,7 +23,7 @@ from pathlib import Path
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
-from app.db.datasets import dataset_members, episode_labels
+from app.db.datasets import dataset_members
 from app.db.loading import episodes_spec
 from app.db.models import SPLITS, Dataset, Episode
 from app.db.queries import get_dataset
@@ -76,9 +76,8 @@ def plan_export(session: Session, request: ExportRequest) -> ExportPlan:
     members = dataset_members(session, dataset, None if request.split == "all" else request.split)
     if not members:
         raise LookupError(f"split: dataset {dataset.name!r} version {dataset.version} has no {request.split} episodes")
-    splits = {m["id"]: m["split"] for m in members}
-    return ExportPlan(dataset, splits, episode_labels(session, list(splits), dataset.label_source),
-                      sum(m["num_steps"] for m in members))
+    labels = {m["id"]: m["label"] for m in members if m["label"] is not None}
+    return ExportPlan(dataset, {m["id"]: m["split"] for m in members}, labels, sum(m["num_steps"] for m in members))
 
 
 def _fps(configs: list[dict]) -> int:
@@ -138,9 +137,9 @@ def write_export(sessions: sessionmaker[Session], request: ExportRequest, dest: 
     dest = Path(dest)
     if dest.exists():
         raise ValueError(f"out: {dest} exists already; name a new path")
-    dest.parent.mkdir(parents=True, exist_ok=True)
     with sessions() as session:
         plan = plan_export(session, request)
+        dest.parent.mkdir(parents=True, exist_ok=True)
         partial = _partial(dest)
         try:
             _write(session, request, plan, partial, progress)
@@ -150,7 +149,7 @@ def write_export(sessions: sessionmaker[Session], request: ExportRequest, dest: 
     return plan
 
 
-def cached_export(sessions: sessionmaker[Session], request: ExportRequest) -> tuple[Path, ExportPlan]:
+def cached_export(sessions: sessionmaker[Session], request: ExportRequest) -> Path:
     """The export as one file under <data_dir>/exports/ (LeRobot's folder zipped, stored:
     its PNGs are compressed already), written on the first request and reused after."""
     directory = get_settings().data_dir / "exports"
@@ -159,7 +158,7 @@ def cached_export(sessions: sessionmaker[Session], request: ExportRequest) -> tu
         plan = plan_export(session, request)
         path = directory / plan.file_name(request)
         if path.exists():
-            return path, plan
+            return path
         _clear_abandoned(directory)
         partial, folder = _partial(path), _partial(path.with_suffix(""))
         try:
@@ -172,7 +171,7 @@ def cached_export(sessions: sessionmaker[Session], request: ExportRequest) -> tu
         finally:
             _remove(partial)
             _remove(folder)
-    return path, plan
+    return path
 
 
 def _zip(folder: Path, dest: Path, top: str) -> None:

@@ -252,7 +252,7 @@ $("eval-form").addEventListener("submit", async (event) => {
 
 login(async () => {
   $("research").hidden = false;
-  await showDatasets();
+  showDatasets().catch((error) => { $("status").textContent = error.message; });
   await refreshJobs();
   await refreshCheckpoints();
   setInterval(() => refreshJobs().catch((e) => { $("status").textContent = e.message; }), 2000);

@@ -56,6 +56,7 @@ def image_key(camera: str) -> str:
 
 
 def _component_names(key: str, shape: tuple[int, ...]) -> list[str]:
+    """Names of a key's entries in observation.state: the key itself, or key.x/.y/.z for a 3-vector."""
     if shape == ():
         return [key]
     return [f"{key}.{'xyz'[i] if shape == (3,) else i}" for i in range(shape[0])]

@@ -47,7 +47,7 @@ def export(name: str, request: Request, _: ResearcherUser,
            version: int | None = Query(None, ge=1, description="default: the latest"),
            video: bool = Query(False, description="lerobot only: an mp4 per camera instead of PNG images")):
     try:
-        path, _plan = cached_export(request.app.state.sessions, ExportRequest(name, format_, split, version, video))
+        path = cached_export(request.app.state.sessions, ExportRequest(name, format_, split, version, video))
     except LookupError as error:
         raise _not_found(error) from None
     except ValueError as error:

@@ -110,7 +110,7 @@ def check_lerobot(root: Path, sessions, name: str = "d", split: str = "all") -> 
             assert row["votes"] == truth["votes"] and row["protocol"] == truth["protocol"]
             assert row["label_source"] == truth["label_source"] and row["simulator_success"] is truth["success"]
             task = PROTOCOLS[truth["protocol"]].instruction
-            assert row["tasks"] == [task] and {tasks[i] for i in data["task_index"][rows]} == {task}
+            assert task and row["tasks"] == [task] and {tasks[i] for i in data["task_index"][rows]} == {task}
             for camera in CAMERAS:
                 key = f"observation.images.{camera}"
                 if video:
