@@ -58,22 +58,30 @@ print(json.dumps(out))
 """
 
 
+def need(module: str) -> None:
+    if subprocess.run([READERS_PYTHON, "-c", f"import {module}"], capture_output=True).returncode:
+        pytest.skip(f"{READERS_PYTHON} cannot import {module}")
+
+
 def run_reader(package: str, script: str, *args: str) -> dict:
-    if subprocess.run([READERS_PYTHON, "-c", f"import {package}"], capture_output=True).returncode:
-        pytest.skip(f"{READERS_PYTHON} has no {package}")
+    """The JSON `script` prints, run by the readers' python."""
+    need(package)
     done = subprocess.run([READERS_PYTHON, "-c", script, *args], capture_output=True, text=True, timeout=600,
                           env={**os.environ, "HF_HUB_OFFLINE": "1"})
     assert done.returncode == 0, done.stderr[-3000:]
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize("video, rolled", [(False, False), (True, False), (True, True)])
-def test_lerobot_dataset_opens_the_export(sessions, tmp_path, monkeypatch, video, rolled):
+@pytest.mark.parametrize("video, rolled, backend", [(False, False, "pyav"), (True, False, "pyav"), (True, True, "pyav"),
+                                                    (True, False, "torchcodec")])
+def test_lerobot_dataset_opens_the_export(sessions, tmp_path, monkeypatch, video, rolled, backend):
+    if backend == "torchcodec":  # its wheels load the system's FFmpeg libraries (Debian: libavcodec59 and co.)
+        need("torchcodec.decoders")
     if rolled:  # a new data and video file for each episode, as a large dataset gets them
         monkeypatch.setattr(lerobot, "DATA_FILE_MB", 0)
         monkeypatch.setattr(lerobot, "VIDEO_FILE_MB", 0)
     write_export(sessions, ExportRequest("d", "lerobot", video=video), tmp_path / "d")
-    got = run_reader("lerobot", LEROBOT, str(tmp_path / "d"), "pyav")
+    got = run_reader("lerobot", LEROBOT, str(tmp_path / "d"), backend)
     with sessions() as session:
         rows = members(session, "d", "all")
         first = stored(session, rows[0][0])
