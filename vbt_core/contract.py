@@ -24,8 +24,8 @@ MAX_DELTA = 0.05  # metres per step; the env clips dx, dy, dz to +-MAX_DELTA
 MAX_STEPS = 100  # the step that reaches it ends the episode as truncated
 CAMERAS = ("wrist", "overhead")
 OBSERVATION_KEYS = (*CAMERAS, "ee_pos", "gripper_closed")
-STEP_REWARD = -0.01  # on every transition
-SUCCESS_REWARD = 1.0  # added on the final transition of a successful episode
+STEP_REWARD = -0.01  # on every transition but a success's final one
+SUCCESS_REWARD = 1.0  # on the final transition of a successful episode (the paper's +1)
 
 
 @dataclass(frozen=True)
@@ -97,8 +97,8 @@ def clip_action(action: Action) -> Action:
 
 
 def reward(ended: bool, succeeded: bool) -> float:
-    """STEP_REWARD on every transition, SUCCESS_REWARD more on the final one of a success."""
-    return STEP_REWARD + (SUCCESS_REWARD if ended and succeeded else 0.0)
+    """SUCCESS_REWARD on the final transition of a success, STEP_REWARD on every other."""
+    return SUCCESS_REWARD if ended and succeeded else STEP_REWARD
 
 
 def episode_rewards(num_steps: int, success: bool) -> np.ndarray:
@@ -106,7 +106,7 @@ def episode_rewards(num_steps: int, success: bool) -> np.ndarray:
     or labeler majority: the caller chooses), as `reward` pays them step by step."""
     rewards = np.full(num_steps, STEP_REWARD, dtype=np.float32)
     if success:
-        rewards[-1] += SUCCESS_REWARD
+        rewards[-1] = SUCCESS_REWARD
     return rewards
 
 

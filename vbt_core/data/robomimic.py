@@ -5,7 +5,7 @@
     data/demo_<i>       attrs num_samples, and what the store knows: episode id, protocol, split,
                         label source and label, votes, key events (JSON), seed, sim_config
         actions         (T, 5) float32, each field mapped linearly from its contract bounds to [-1, 1]
-        rewards, dones  (T,) as training computes them (dones: terminated, not truncated)
+        rewards, dones  (T,) as training computes them (dones: 1 on the final transition)
         states          (T, S) float64, the stored physics state after each action (so it goes
                         with next_obs t; the state before the first action is the seed's reset)
         obs/<key>       observation t, next_obs/<key> observation t + 1: images uint8 (T, H, W, 3),

@@ -58,7 +58,7 @@ class StoredEpisode:
 
     @property
     def dones(self) -> np.ndarray:
-        """1 where the episode terminated (1 - training's bootstrap mask); truncation is not done."""
+        """1 on the final transition (1 - training's bootstrap mask, rewards_and_masks)."""
         return (rewards_and_masks(self.terminated, self.label)[1] == 0).astype(np.uint8)
 
     def events_at(self) -> list[str]:

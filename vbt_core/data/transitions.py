@@ -25,8 +25,14 @@ Batch = dict[str, object]
 
 def rewards_and_masks(terminated: np.ndarray, success: bool) -> tuple[np.ndarray, np.ndarray]:
     """One episode's rewards (from its episode-level label, by `episode_rewards`) and bootstrap
-    masks (0 where it terminated): what training learns from, and what export writes."""
-    return episode_rewards(len(terminated), success), 1.0 - np.asarray(terminated).astype(np.float32)
+    masks: what training learns from, and what export writes (done = 1 - mask).
+
+    The final transition is terminal however the episode ended, by terminate or at the step
+    limit: the episode is over and its label has been paid there (the paper's timeout). A
+    truncated success that bootstrapped would be worth 1 + gamma V, twice any real return."""
+    masks = 1.0 - np.asarray(terminated).astype(np.float32)
+    masks[-1] = 0.0
+    return episode_rewards(len(terminated), success), masks
 
 
 def stack_indices(num_steps: int, offset: int = 0, stack: int = FRAME_STACK) -> np.ndarray:
@@ -41,8 +47,8 @@ class TransitionDataset:
 
     `success` maps episode id -> label (simulator ground truth, operator claim or labeler
     majority: the source is the caller's choice); rewards follow `episode_rewards`.
-    `masks` is 0 where the episode terminated at that transition, 1 otherwise (truncation
-    at the step limit is not a terminal state, so it keeps bootstrapping). `spec` is the
+    `masks` is 0 on each episode's final transition, 1 elsewhere (`rewards_and_masks` says
+    why). `spec` is the
     contract the episodes were recorded under; training saves it with its checkpoints.
     """
 

@@ -64,8 +64,8 @@ def test_rewards_follow_the_datasets_label_source(stocked):
     assert np.all(simulator.rewards == np.float32(-0.01))  # coverage never succeeds in the sim
     for episode_id in operator.episode_ids:
         final = operator.episode(episode_id)["rewards"][-1]
-        assert final == pytest.approx(0.99 if claims[episode_id] else -0.01)
-        assert operator.episode(episode_id)["masks"][-1] == 1.0  # truncated, not terminated
+        assert final == pytest.approx(1.0 if claims[episode_id] else -0.01)
+        assert operator.episode(episode_id)["masks"][-1] == 0.0  # truncated: the episode is over all the same
     assert any(claims.values())
 
 

@@ -94,7 +94,7 @@ def test_rewards_follow_the_majority_label(sessions, labelers):
         data = load_dataset(session, "majority")
         simulator = episode_labels(session, ids, "simulator")
     finals = {i: float(data.episode(i)["rewards"][-1]) for i in data.episode_ids}
-    assert finals == pytest.approx({ids[0]: -0.01, ids[1]: -0.01, ids[2]: 0.99})
+    assert finals == pytest.approx({ids[0]: -0.01, ids[1]: -0.01, ids[2]: 1.0})
     assert all(simulator[i] for i in ids), "the ground truth said otherwise: rewards follow the chosen source"
     assert np.all(data.episode(ids[0])["rewards"][:-1] == np.float32(-0.01))
     with pytest.raises(votes.Refused, match="majority v1"), sessions.begin() as session:

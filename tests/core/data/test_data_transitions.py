@@ -51,10 +51,10 @@ def test_rewards_and_masks_come_from_labels_and_termination():
     data = TransitionDataset([make_episode(1, 5), make_episode(2, 3, terminated=False)],
                              {1: True, 2: True})
     first, second = data.episode(1), data.episode(2)
-    np.testing.assert_allclose(first["rewards"], [-0.01] * 4 + [0.99])
+    np.testing.assert_allclose(first["rewards"], [-0.01] * 4 + [1.0])
     assert first["masks"].tolist() == [1, 1, 1, 1, 0]
-    np.testing.assert_allclose(second["rewards"], [-0.01, -0.01, 0.99])
-    assert second["masks"].tolist() == [1, 1, 1]  # truncated: keeps bootstrapping
+    np.testing.assert_allclose(second["rewards"], [-0.01, -0.01, 1.0])
+    assert second["masks"].tolist() == [1, 1, 0]  # truncated at the limit: over, the label paid, no bootstrap
     assert second["next_observations"]["wrist"][:, -1, 0, 0, 0].tolist() == [21, 22, 23]
     np.testing.assert_allclose(episode_rewards(3, False), [-0.01] * 3)
 

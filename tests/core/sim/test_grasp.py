@@ -67,5 +67,5 @@ def test_the_final_transition_of_a_success_pays_plus_one(env):
         if terminated or truncated:
             break
     assert terminated and info["success"]
-    assert rewards[-1] == pytest.approx(-0.01 + 1.0)
+    assert rewards[-1] == pytest.approx(1.0)
     assert rewards[:-1] == pytest.approx([-0.01] * (len(rewards) - 1)), "success is paid once, at the end"
