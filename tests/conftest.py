@@ -16,6 +16,11 @@ from pathlib import Path
 import pytest
 
 CHROMIUM = "/usr/bin/chromium"
+# A throwaway PostgreSQL database (scripts/test-postgres.sh, .ci/run); tests of the store's
+# concurrency and crash guards run on it as well as on SQLite, which serialises writers.
+POSTGRES_URL = os.environ.get("VBT_TEST_POSTGRES_URL")
+STORES = ["sqlite", pytest.param("postgresql", marks=pytest.mark.skipif(
+    not POSTGRES_URL, reason="set VBT_TEST_POSTGRES_URL to run against PostgreSQL"))]
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-quic",
                  "--no-first-run", "--disable-component-update", "--disable-sync"]
 
@@ -67,21 +72,44 @@ class LiveServer:
                               capture_output=True, text=True, timeout=600)
 
 
-def server_env(server_or_dir) -> dict:
-    data_dir = server_or_dir.data_dir if isinstance(server_or_dir, LiveServer) else server_or_dir
+def server_env(server_or_dir, database_url: str | None = None) -> dict:
+    """The environment of a `vbt` process on this data folder: its server's database, or the
+    given one, or a SQLite file in the folder."""
+    if isinstance(server_or_dir, LiveServer):
+        data_dir, database_url = server_or_dir.data_dir, server_or_dir.database_url
+    else:
+        data_dir = server_or_dir
     env = dict(os.environ)
     env["VBT_DATA_DIR"] = str(data_dir)
-    env["VBT_DATABASE_URL"] = f"sqlite:///{data_dir / 'vbt.db'}"
+    env["VBT_DATABASE_URL"] = database_url or f"sqlite:///{data_dir / 'vbt.db'}"
     return env
 
 
-def start_server(root: Path, *extra: str) -> LiveServer:
+def fresh_store(kind: str, tmp_path: Path):
+    """A database URL for one test: a new SQLite file, or the (empty) PostgreSQL database,
+    whose schema is dropped again afterwards."""
+    from app.db.migrate import current_revision, downgrade_database
+
+    if kind == "sqlite":
+        yield f"sqlite:///{tmp_path / 'vbt.db'}"
+        return
+    assert current_revision(POSTGRES_URL) is None, "VBT_TEST_POSTGRES_URL must name an empty database"
+    yield POSTGRES_URL
+    downgrade_database(POSTGRES_URL, "base")
+
+
+@pytest.fixture(params=STORES)
+def store_url(request, tmp_path):
+    yield from fresh_store(request.param, tmp_path)
+
+
+def start_server(root: Path, *extra: str, database_url: str | None = None) -> LiveServer:
     data_dir = root / "vbt-data"
     api_port, cockpit_port = free_port(), free_port()
     log = open(root / "serve.log", "w")
     process = subprocess.Popen(
         [sys.executable, "-m", "app.cli", "serve", "--api-port", str(api_port), "--cockpit-port", str(cockpit_port),
-         *extra], cwd=root, env=server_env(data_dir), stdout=log, stderr=subprocess.STDOUT)
+         *extra], cwd=root, env=server_env(data_dir, database_url), stdout=log, stderr=subprocess.STDOUT)
     api = f"http://127.0.0.1:{api_port}"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
@@ -96,8 +124,8 @@ def start_server(root: Path, *extra: str) -> LiveServer:
         process.kill()
         raise RuntimeError(f"vbt serve did not come up:\n{(root / 'serve.log').read_text()}")
     token = (data_dir / "admin-token").read_text().strip()
-    return LiveServer(api, f"http://127.0.0.1:{cockpit_port}", token, data_dir, server_env(data_dir)["VBT_DATABASE_URL"],
-                      process)
+    return LiveServer(api, f"http://127.0.0.1:{cockpit_port}", token, data_dir,
+                      server_env(data_dir, database_url)["VBT_DATABASE_URL"], process)
 
 
 @pytest.fixture(scope="module")

@@ -37,7 +37,8 @@ CHILD = textwrap.dedent("""
 """)
 
 
-def test_kill_9_mid_episode_leaves_a_consistent_incomplete_episode(db_url, tmp_path):
+def test_kill_9_mid_episode_leaves_a_consistent_incomplete_episode(store_url, tmp_path):
+    db_url = store_url
     child = subprocess.Popen([sys.executable, "-c", CHILD, db_url], stdout=subprocess.PIPE, text=True)
     try:
         for line in child.stdout:
@@ -50,9 +51,10 @@ def test_kill_9_mid_episode_leaves_a_consistent_incomplete_episode(db_url, tmp_p
         child.wait()
     assert child.returncode == -signal.SIGKILL
 
-    raw = sqlite3.connect(tmp_path / "vbt.db")
-    assert raw.execute("PRAGMA integrity_check").fetchone() == ("ok",)
-    raw.close()
+    if db_url.startswith("sqlite"):
+        raw = sqlite3.connect(tmp_path / "vbt.db")
+        assert raw.execute("PRAGMA integrity_check").fetchone() == ("ok",)
+        raw.close()
 
     sessions = open_store(db_url)  # the next start
     with sessions() as session:
@@ -63,6 +65,8 @@ def test_kill_9_mid_episode_leaves_a_consistent_incomplete_episode(db_url, tmp_p
     assert steps == list(range(len(steps)))
     assert len(steps) >= last_reported + 1  # every finished step is there
     assert episode.num_steps == len(steps) and frames == len(steps) + 1
-    [arrays] = load_episodes(sessions(), [episode.id])
+    with sessions() as session:
+        [arrays] = load_episodes(session, [episode.id])
+    sessions.kw["bind"].dispose()
     assert arrays.num_steps == len(steps)
     sessions.kw["bind"].dispose()

@@ -22,8 +22,8 @@ LABEL_TABLES = {"label_requests", "votes", "vote_events"}
 
 
 @pytest.fixture
-def sessions(tmp_path):
-    factory = open_store(f"sqlite:///{tmp_path / 'vbt.db'}")
+def sessions(store_url):
+    factory = open_store(store_url)
     yield factory
     factory.kw["bind"].dispose()
 

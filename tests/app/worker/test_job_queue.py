@@ -5,7 +5,6 @@ Runs on SQLite, and on PostgreSQL too when VBT_TEST_POSTGRES_URL names an empty 
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import time
@@ -14,14 +13,12 @@ import pytest
 from sqlalchemy import delete
 
 from app.db import jobs
-from app.db.migrate import downgrade_database, open_store
+from app.db.migrate import open_store
 from app.db.models import Job
 from app.settings import Settings
 from app.services.evaluation import assignment
 from app.worker.loop import run_job
 
-PG = os.environ.get("VBT_TEST_POSTGRES_URL")
-URLS = ["sqlite", pytest.param("postgres", marks=pytest.mark.skipif(not PG, reason="VBT_TEST_POSTGRES_URL unset"))]
 
 # A worker process that claims until the queue is empty and prints what it got.
 CLAIMER = """
@@ -36,18 +33,9 @@ print(json.dumps(got))
 """
 
 
-@pytest.fixture(params=URLS)
-def url(request, tmp_path):
-    if request.param == "sqlite":
-        yield f"sqlite:///{tmp_path / 'vbt.db'}"
-        return
-    yield PG
-    downgrade_database(PG, "base")
-
-
 @pytest.fixture
-def sessions(url):
-    factory = open_store(url)
+def sessions(store_url):
+    factory = open_store(store_url)
     yield factory
     factory.kw["bind"].dispose()
 
@@ -64,9 +52,9 @@ def test_claims_oldest_first_and_nothing_when_empty(sessions):
     assert jobs.claim(sessions, "w", 30) is None
 
 
-def test_racing_worker_processes_never_share_a_job(sessions, url):
+def test_racing_worker_processes_never_share_a_job(sessions, store_url):
     ids = add_jobs(sessions, 40)
-    procs = [subprocess.Popen([sys.executable, "-c", CLAIMER, url, f"w{i}"], stdout=subprocess.PIPE, text=True)
+    procs = [subprocess.Popen([sys.executable, "-c", CLAIMER, store_url, f"w{i}"], stdout=subprocess.PIPE, text=True)
              for i in range(4)]
     claimed = [json.loads(p.communicate(timeout=120)[0]) for p in procs]
     flat = [i for got in claimed for i in got]
