@@ -25,7 +25,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         checkpoint = train_on_dataset(open_store(), get_settings().data_dir, args.dataset, config,
                                       version=args.version, on_metrics=show, progress=True)
-    except LookupError as error:
+    except (LookupError, ValueError) as error:  # no such dataset; BC on failures; a resume that differs
         raise SystemExit(f"vbt train: {error}") from None
     print(f"checkpoint {checkpoint.id} (step {checkpoint.step}) in {checkpoint.path}")
     return 0

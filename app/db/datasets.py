@@ -20,6 +20,9 @@ from vbt_core.data.mixing import EpisodeSummary, plan_dataset
 
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,127}$")
 USABLE_STATUSES = ("complete",)
+# The paper's Success and VBT episodes "always terminate in success": a dataset takes theirs
+# only when labelled success (under its label source) and conforming to their protocol.
+SUCCESSES_ONLY = ("success", "vbt")
 
 
 def _column_labels(column: InstrumentedAttribute) -> Callable[[Session, Sequence[int]], dict[int, bool]]:
@@ -46,12 +49,20 @@ def episode_labels(session: Session, episode_ids: Sequence[int], source: str) ->
 
 
 def usable_summaries(session: Session, protocols: Sequence[str], label_source: str) -> list[EpisodeSummary]:
-    """Complete episodes of `protocols` that have a label under `label_source`."""
-    rows = session.execute(select(Episode.id, Episode.protocol, Episode.num_steps)
+    """Complete episodes of `protocols` that have a label under `label_source`; of the
+    SUCCESSES_ONLY protocols, only conforming ones labelled success."""
+    rows = session.execute(select(Episode.id, Episode.protocol, Episode.num_steps, Episode.conforms)
                            .where(Episode.protocol.in_(list(protocols)),
                                   Episode.status.in_(USABLE_STATUSES), Episode.num_steps > 0)).all()
-    labelled = episode_labels(session, [r.id for r in rows], label_source)
-    return [EpisodeSummary(r.id, r.protocol, r.num_steps) for r in rows if r.id in labelled]
+    labels = episode_labels(session, [r.id for r in rows], label_source)
+    return [EpisodeSummary(r.id, r.protocol, r.num_steps) for r in rows if r.id in labels
+            and (r.protocol not in SUCCESSES_ONLY or (labels[r.id] and r.conforms))]
+
+
+def failure_count(session: Session, dataset: Dataset) -> int:
+    """How many of the dataset's episodes its label source calls failures."""
+    ids = [m.episode_id for m in dataset.members]
+    return sum(not label for label in episode_labels(session, ids, dataset.label_source).values())
 
 
 def create_dataset(session: Session, name: str, mix: Mapping[str, float], steps: int,
@@ -69,7 +80,8 @@ def create_dataset(session: Session, name: str, mix: Mapping[str, float], steps:
     except ValueError as error:  # say what "usable" means here for a component short of steps
         if not str(error).startswith("mix:"):
             raise
-        raise ValueError(f"{error} (usable: complete, with a {label_source} label)") from None
+        raise ValueError(f"{error} (usable: complete, with a {label_source} label; of "
+                         f"{' and '.join(SUCCESSES_ONLY)}, only conforming successes)") from None
     spec = {"mix": dict(mix), "steps": steps, "holdout": holdout, "seed": seed,
             "train_episodes": len(plan.train), "heldout_episodes": len(plan.heldout),
             "train_steps": plan.train_steps, "heldout_steps": plan.heldout_steps,

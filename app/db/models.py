@@ -91,6 +91,9 @@ class Episode(Base):
     success: Mapped[bool | None] = mapped_column(Boolean)
     lift_fraction: Mapped[float | None] = mapped_column(Float)
     operator_success: Mapped[bool | None] = mapped_column(Boolean)
+    # Whether the episode followed its protocol (the protocol's own judgement; None: not
+    # judged, e.g. discarded or stored before episodes recorded it).
+    conforms: Mapped[bool | None] = mapped_column(Boolean)
     num_steps: Mapped[int] = mapped_column(Integer, default=0)
     started_at: Mapped[datetime] = mapped_column(default=utcnow)
     ended_at: Mapped[datetime | None]

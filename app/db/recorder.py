@@ -129,12 +129,14 @@ class EpisodeRecorder:
         return {"episode_id": episode_id, "step": int(step), "kind": kind}
 
     def complete(self, result: EpisodeResult, operator_success: bool | None = None) -> None:
-        """End the episode the runner played as `complete`, with the simulator's verdict."""
+        """End the episode the runner played as `complete`, with the simulator's verdict and
+        the protocol's on whether it conformed."""
         self.finish("complete", success=result.success, lift_fraction=result.lift_fraction,
-                    operator_success=operator_success)
+                    operator_success=operator_success, conforms=result.conforms)
 
     def finish(self, status: str = "complete", success: bool | None = None,
-               lift_fraction: float | None = None, operator_success: bool | None = None) -> None:
+               lift_fraction: float | None = None, operator_success: bool | None = None,
+               conforms: bool | None = None) -> None:
         """End the episode as `complete` or `discarded` (kept, never used for datasets)."""
         episode_id = self._recording("finish")
         if status not in FINISHED_STATUSES:
@@ -146,7 +148,7 @@ class EpisodeRecorder:
                 status=status, success=None if success is None else bool(success),
                 lift_fraction=None if lift_fraction is None else float(lift_fraction),
                 operator_success=None if operator_success is None else bool(operator_success),
-                ended_at=utcnow(), recorder=None))
+                conforms=None if conforms is None else bool(conforms), ended_at=utcnow(), recorder=None))
         self.episode_id = None
 
     def interrupt(self) -> None:

@@ -13,16 +13,17 @@ from sqlalchemy.orm import Session
 from app.db.jobs import create_job
 from app.db.models import Checkpoint, Job
 from app.db.queries import get_dataset
-from app.services.training import train_config
+from app.services.training import check_trainable, train_config
 
 
 def train_params(session: Session, values: dict[str, Any]) -> dict:
     """{"dataset", "version" (resolved: a job trains what was asked for), "config" (the whole
     TrainConfig, TrainConfig.from_dict reads it back)}; the other values are TrainConfig fields."""
     values = dict(values)
-    dataset = values.pop("dataset")
-    version = get_dataset(session, dataset, values.pop("version", None)).version
-    return {"dataset": dataset, "version": version, "config": train_config(values).to_dict()}
+    found = get_dataset(session, values.pop("dataset"), values.pop("version", None))
+    config = train_config(values)
+    check_trainable(session, found, config)
+    return {"dataset": found.name, "version": found.version, "config": config.to_dict()}
 
 
 def evaluate_params(session: Session, values: dict[str, Any]) -> dict:

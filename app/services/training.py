@@ -16,9 +16,10 @@ from typing import Any
 
 from sqlalchemy.orm import Session, sessionmaker
 
+from app.db.datasets import failure_count
 from app.db.jobs import add_checkpoint
 from app.db.loading import load_dataset
-from app.db.models import Checkpoint, Job
+from app.db.models import Checkpoint, Dataset, Job
 from app.db.queries import get_dataset
 from vbt_core.learn import TrainConfig, train
 from vbt_core.learn.checkpoint import Checkpoints
@@ -36,6 +37,14 @@ def train_config(values: Mapping[str, Any]) -> TrainConfig:
                                   "checkpoint_every": max(1, min(1000, steps // CHECKPOINTS)), **values})
 
 
+def check_trainable(session: Session, dataset: Dataset, config: TrainConfig) -> None:
+    """BC is trained only where the paper trains it, on successes; ValueError otherwise."""
+    failures = failure_count(session, dataset) if config.algo == "bc" else 0
+    if failures:
+        raise ValueError(f"algo: BC needs a dataset of successes; {dataset.name} v{dataset.version} holds "
+                         f"{failures} episode(s) labelled failure under its label source ({dataset.label_source})")
+
+
 def run_dir(data_dir: Path, dataset: str, version: int, config: TrainConfig) -> Path:
     """Where a run's checkpoints and metrics live; the same arguments name the same run."""
     return Path(data_dir) / "runs" / f"{dataset}-v{version}-{config.algo}-{config.preset}-s{config.seed}"
@@ -47,7 +56,9 @@ def train_on_dataset(sessions: sessionmaker[Session], data_dir: Path, dataset: s
     """Train (or resume) `config` on the dataset's train split (default: its latest version) and
     register the run's latest checkpoint, made by `job_id` (None: from the shell)."""
     with sessions() as session:
-        version = get_dataset(session, dataset, version).version
+        found = get_dataset(session, dataset, version)
+        check_trainable(session, found, config)
+        version = found.version
         source = load_dataset(session, dataset, version, split="train")
     workdir = run_dir(data_dir, dataset, version, config)
     train(config, source, workdir, on_metrics=on_metrics, progress=progress)

@@ -44,5 +44,5 @@ def record_synthetic(sessions, protocol: str = "vbt", num_steps: int = 5, seed: 
                                   {"lift_fraction": 0.0, "success": bool(last and success)},
                                   physics=np.arange(8, dtype=np.float64) + i))
     rec.finish("complete", success=success, lift_fraction=0.9 if success else 0.0,
-               operator_success=operator_success)
+               operator_success=operator_success, conforms=True)
     return episode_id

@@ -106,3 +106,26 @@ def test_deleting_is_explicit_and_never_changes_a_dataset(stocked):
         for model in (Step, Frame):
             assert session.scalar(select(func.count()).select_from(model)
                                   .where(model.episode_id == outsider)) == 0
+
+
+def test_success_and_vbt_datasets_hold_conforming_successes_only_and_bc_needs_them(sessions, tmp_path):
+    from app.services.jobs import train_params
+
+    kept = [record_synthetic(sessions, "vbt", 10, seed) for seed in range(3)]
+    record_synthetic(sessions, "vbt", 10, 10, success=False)  # a VBT episode that failed
+    unconforming = record_synthetic(sessions, "vbt", 10, 11)
+    with sessions.begin() as session:
+        session.get(Episode, unconforming).conforms = False  # succeeded without showing a miss
+    coverage = [record_synthetic(sessions, "coverage", 10, 20 + seed, success=seed % 2 == 0) for seed in range(2)]
+    with sessions.begin() as session:
+        vbt = create_dataset(session, "vbt", {"vbt": 1.0}, 30)
+        assert sorted(m.episode_id for m in vbt.members) == kept
+        with pytest.raises(ValueError, match="only conforming successes"):
+            create_dataset(session, "more", {"vbt": 1.0}, 40)
+        mixed = create_dataset(session, "mixed", {"vbt": 0.6, "coverage": 0.4}, 50)
+        assert set(coverage) <= {m.episode_id for m in mixed.members}, "coverage keeps its failures"
+    with sessions() as session:
+        assert train_params(session, {"dataset": "vbt", "algo": "bc", "steps": 5})["config"]["algo"] == "bc"
+        with pytest.raises(ValueError, match="algo: BC needs a dataset of successes; mixed v1 holds 1 episode"):
+            train_params(session, {"dataset": "mixed", "algo": "bc", "steps": 5})
+        assert train_params(session, {"dataset": "mixed", "algo": "iql", "steps": 5})["version"] == 1

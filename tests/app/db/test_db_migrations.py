@@ -30,7 +30,9 @@ def test_upgrade_empty_downgrade_one_step_upgrade_again(db_url):
     assert current_revision(db_url) == head_revision()
     assert table_names(db_url) == TABLES
     downgrade_database(db_url, "-1")
-    assert current_revision(db_url) == "0003"
+    assert current_revision(db_url) == "0004"
+    assert "conforms" not in {c["name"] for c in inspect(make_engine(db_url)).get_columns("episodes")}
+    downgrade_database(db_url, "0003")
     assert "config" not in {c["name"] for c in inspect(make_engine(db_url)).get_columns("checkpoints")}
     downgrade_database(db_url, "0002")
     assert current_revision(db_url) == "0002"

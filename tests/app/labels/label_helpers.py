@@ -46,7 +46,7 @@ def record(sessions, success: bool = True, protocol: str = "vbt", operator: str 
         action = {"dx": 0.0, "dy": 0.0, "dz": 0.01, "gripper": 1, "terminate": int(last)}
         recorder.record(StepRecord(i, action, obs(seed, i + 1), -0.01 + (1.0 if last and success else 0.0),
                                    last, False, {}, "succeed", (), np.zeros(4)))
-    recorder.finish("complete", success=success, lift_fraction=0.9 if success else 0.1)
+    recorder.finish("complete", success=success, lift_fraction=0.9 if success else 0.1, conforms=True)
     return episode_id, seed
 
 

@@ -79,17 +79,18 @@ def test_the_schema_refuses_a_fourth_or_a_second_vote(sessions, labelers):
 
 def test_rewards_follow_the_majority_label(sessions, labelers):
     """The simulator says success for all four; the labelers say failure for the first two
-    (2-1 and 3-0) and success for the third; the fourth is undecided, so not usable."""
-    ids = [queued(sessions, success=True, num_steps=5) for _ in range(4)]
+    (2-1 and 3-0) and success for the third; the fourth is undecided, so not usable. Coverage
+    keeps its failures (a VBT dataset would take only the successes)."""
+    ids = [queued(sessions, protocol="coverage", success=True, num_steps=5) for _ in range(4)]
     for episode_id, ballots in zip(ids, [(True, False, False), (False, False, False), (True, True, False), (True,)]):
         for name, success in zip("abc", ballots):
             cast(sessions, episode_id, labelers[name], success)
     with sessions.begin() as session:
         assert episode_labels(session, ids, "majority") == {ids[0]: False, ids[1]: False, ids[2]: True}
-        dataset = create_dataset(session, "majority", {"vbt": 1.0}, 15, label_source="majority")
+        dataset = create_dataset(session, "majority", {"coverage": 1.0}, 15, label_source="majority")
         assert sorted(m.episode_id for m in dataset.members) == ids[:3]
         with pytest.raises(ValueError, match="majority label"):
-            create_dataset(session, "too-big", {"vbt": 1.0}, 20, label_source="majority")
+            create_dataset(session, "too-big", {"coverage": 1.0}, 20, label_source="majority")
     with sessions() as session:
         data = load_dataset(session, "majority")
         simulator = episode_labels(session, ids, "simulator")

@@ -85,9 +85,10 @@ def test_the_cockpit_stores_what_collection_stores_for_the_same_play(sessions):
         if session.act(**action.to_dict()).ended:
             break
     session.close()
-    _, want_steps, want_events = stored(sessions, collected_id)
+    collected, want_steps, want_events = stored(sessions, collected_id)
     episode, steps, events = stored(sessions, episode_id)
     assert episode.status == "complete" and episode.success == result.success
+    assert collected.conforms is episode.conforms is result.conforms is True, "the protocol's verdict is stored"
     assert {k for _, k in want_events} >= {"missed_grasp", "recovery_open", "successful_grasp"}
     assert events == want_events
     assert [(s.dx, s.dy, s.dz, s.gripper, s.terminate, s.phase) for s in steps] == \
