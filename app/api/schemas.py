@@ -301,9 +301,11 @@ class KeyStepValues(BaseModel):
 
 class KeyStepSummary(BaseModel):
     checkpoint_id: int
-    dataset: str
-    episodes: int
-    key_steps: dict[str, KeyStepValues]
+    dataset: str = Field(description="whose held-out split the episodes come from")
+    version: int
+    episodes: int = Field(description="n: the held-out vbt episodes holding all three key events")
+    episode_ids: list[int] = Field(description="those episodes, the same for every compared checkpoint")
+    key_steps: dict[str, KeyStepValues] = Field(description="per kind, Q and V at each episode's first such event")
 
 
 class SplitHistogram(BaseModel):

@@ -1,6 +1,7 @@
 """The value functions over stored episodes (the paper's Figs. 4-6), for the research routes
-and the cockpit: Q and V over an episode, the key-step summary over held-out VBT episodes,
-train versus held-out Q histograms; the arithmetic is vbt_core.learn.analysis."""
+and the cockpit: Q and V over an episode, the key-step summary of several checkpoints over one
+set of held-out VBT episodes, train versus held-out Q histograms; the arithmetic is
+vbt_core.learn.analysis."""
 
 from __future__ import annotations
 
@@ -12,10 +13,11 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.db.loading import load_transitions
-from app.db.models import Checkpoint, Episode, KeyEvent
+from app.db.models import Checkpoint, Dataset, DatasetEpisode, Episode, KeyEvent
 from app.db.queries import dataset_episode_ids, get_dataset
 from vbt_core.learn import ALGORITHMS, Model, load_model
-from vbt_core.learn.analysis import KEY_KINDS, batch_values, histograms, key_step_values
+from vbt_core.learn.analysis import batch_values, first_key_steps, histograms, key_step_values
+from vbt_core.protocols.vbt import VBTProtocol
 
 CACHED_MODELS = 4
 HISTOGRAM_MAX_EPISODES = 50
@@ -70,30 +72,47 @@ def newest_episode_values(session: Session, episode_id: int) -> dict | None:
     return values
 
 
-def heldout_vbt_episodes(session: Session, dataset: str, version: int | None) -> list[int]:
-    """The dataset's held-out episodes that carry key events (the VBT-style ones)."""
+class TrainingOverlap(Exception):
+    """The episode set asked for holds episodes a compared checkpoint was trained on."""
+
+
+def key_step_episodes(session: Session, dataset: Dataset) -> dict[int, dict[str, int]]:
+    """The dataset's held-out `vbt` episodes that hold all three key events, each with the step
+    of its first event of each kind (first_key_steps)."""
+    events = session.execute(select(KeyEvent.episode_id, KeyEvent.step, KeyEvent.kind)
+                             .join(Episode, Episode.id == KeyEvent.episode_id)
+                             .join(DatasetEpisode, DatasetEpisode.episode_id == Episode.id)
+                             .where(DatasetEpisode.dataset_id == dataset.id, DatasetEpisode.split == "heldout",
+                                    Episode.protocol == VBTProtocol.name)).all()
+    return first_key_steps(events)
+
+
+def key_step_comparison(session: Session, checkpoints: list[Checkpoint], dataset: str | None = None,
+                        version: int | None = None) -> list[dict]:
+    """Mean Q and V (with standard errors) at the first missed grasp, recovery and successful
+    grasp, per checkpoint, all over one episode set: key_step_episodes of `dataset` (default:
+    the first checkpoint's own version). TrainingOverlap if a checkpoint trained on any of them."""
+    first = checkpoints[0]
+    if dataset is None:
+        dataset = first.dataset
+    if dataset == first.dataset and version is None:
+        version = first.dataset_version
     found = get_dataset(session, dataset, version)
-    ids = dataset_episode_ids(session, found.id, "heldout")
-    with_events = set(session.scalars(select(KeyEvent.episode_id).where(KeyEvent.episode_id.in_(ids),
-                                                                        KeyEvent.kind.in_(KEY_KINDS))))
-    return [i for i in ids if i in with_events]
-
-
-def key_step_summary(session: Session, checkpoint: Checkpoint, dataset: str | None = None,
-                     version: int | None = None) -> dict:
-    """Mean Q and V (with standard errors) at each key step, over held-out VBT episodes of
-    `dataset` (default: the checkpoint's own)."""
-    dataset = dataset or checkpoint.dataset
-    version = version if dataset != checkpoint.dataset or version else checkpoint.dataset_version
-    ids = heldout_vbt_episodes(session, dataset, version)
-    values, events = {}, []
-    if ids:
-        data, model = _transitions(session, ids), model_of(checkpoint)
-        events = session.execute(select(KeyEvent.episode_id, KeyEvent.step, KeyEvent.kind)
-                                 .where(KeyEvent.episode_id.in_(ids), KeyEvent.kind.in_(KEY_KINDS))).all()
-        values = {i: batch_values(model, data.episode(i)) for i in ids}
-    return {"checkpoint_id": checkpoint.id, "dataset": dataset, "episodes": len(ids),
-            "key_steps": key_step_values(values, events)}
+    key_steps = key_step_episodes(session, found)
+    ids = list(key_steps)
+    for checkpoint in checkpoints:
+        trained = get_dataset(session, checkpoint.dataset, checkpoint.dataset_version)
+        overlap = set(ids) & set(dataset_episode_ids(session, trained.id, "train"))
+        if overlap:
+            raise TrainingOverlap(f"checkpoint {checkpoint.id} was trained on {len(overlap)} of the "
+                                  f"{len(ids)} key-step episodes of {found.name} v{found.version}")
+    data = _transitions(session, ids) if ids else None
+    summaries = []
+    for checkpoint in checkpoints:
+        values = {i: batch_values(model_of(checkpoint), data.episode(i)) for i in ids}
+        summaries.append({"checkpoint_id": checkpoint.id, "dataset": found.name, "version": found.version,
+                          "episodes": len(ids), "episode_ids": ids, "key_steps": key_step_values(values, key_steps)})
+    return summaries
 
 
 def q_histograms(session: Session, checkpoint: Checkpoint, bins: int = 30) -> dict:

@@ -1,6 +1,7 @@
 """Looking inside the value functions (the paper's Figs. 4-6), on arrays: Q(s_t, a_t) and
-V(s_t) over batches of any length, their means with standard errors at the key steps, and
-histograms of Q on shared bin edges. app/services/analysis.py feeds them from the store.
+V(s_t) over batches of any length, their means with standard errors at each episode's first
+missed grasp, recovery and successful grasp, and histograms of Q on shared bin edges.
+app/services/analysis.py feeds them from the store.
 
 Batches are padded to PAD_ROWS (an episode's most steps) so that every call hits the same
 jitted shapes: only the first call per checkpoint compiles."""
@@ -46,16 +47,29 @@ def mean_se(values: list[float]) -> dict:
     return {"mean": mean, "se": se, "n": n}
 
 
-def key_step_values(values: Mapping[int, tuple[np.ndarray, np.ndarray]],
-                    events: Iterable[tuple[int, int, str]]) -> dict:
-    """Per key kind, mean_se of Q and of V at the steps of `events` (episode, step, kind),
-    given each episode's (Q, V) per step."""
-    at: dict[str, dict[str, list[float]]] = {k: {"q": [], "v": []} for k in KEY_KINDS}
+def first_key_steps(events: Iterable[tuple[int, int, str]]) -> dict[int, dict[str, int]]:
+    """Per episode whose `events` (episode, step, kind) hold all of KEY_KINDS, the step of its
+    first event of each kind, by episode id; episodes lacking a kind are left out."""
+    first: dict[int, dict[str, int]] = {}
     for episode, step, kind in events:
+        if kind in KEY_KINDS:
+            steps = first.setdefault(episode, {})
+            steps[kind] = min(step, steps.get(kind, step))
+    return {episode: steps for episode, steps in sorted(first.items()) if len(steps) == len(KEY_KINDS)}
+
+
+def key_step_values(values: Mapping[int, tuple[np.ndarray, np.ndarray]],
+                    key_steps: Mapping[int, Mapping[str, int]]) -> dict:
+    """Per key kind, mean_se of Q and of V at each episode's key step (`key_steps` as
+    first_key_steps gives them, so n is the number of episodes), given each episode's (Q, V)
+    per step."""
+    at: dict[str, dict[str, list[float]]] = {k: {"q": [], "v": []} for k in KEY_KINDS}
+    for episode, steps in key_steps.items():
         q, v = values[episode]
-        t = min(step, len(q) - 1)  # an event may sit on the observation after the last action
-        at[kind]["q"].append(float(q[t]))
-        at[kind]["v"].append(float(v[t]))
+        for kind, step in steps.items():
+            t = min(step, len(q) - 1)  # an event may sit on the observation after the last action
+            at[kind]["q"].append(float(q[t]))
+            at[kind]["v"].append(float(v[t]))
     return {k: {"q": mean_se(at[k]["q"]), "v": mean_se(at[k]["v"])} for k in KEY_KINDS}
 
 

@@ -21,9 +21,12 @@ def _checkpoint(session, checkpoint_id: int) -> Checkpoint:
 
 
 def _computed(compute):
-    """LookupError (no such episode or dataset) and ValueError (BC learns no Q) become 4xx."""
+    """LookupError (no such episode or dataset), ValueError (BC learns no Q) and TrainingOverlap
+    (episodes a compared checkpoint trained on) become 4xx."""
     try:
         return compute()
+    except analysis.TrainingOverlap as error:
+        raise HTTPException(status.HTTP_409_CONFLICT, str(error)) from None
     except LookupError as error:
         raise HTTPException(status.HTTP_404_NOT_FOUND, str(error).strip("'\"")) from None
     except ValueError as error:
@@ -35,6 +38,18 @@ def list_(session: SessionDep, _: ResearcherUser):
     return list_checkpoints(session)
 
 
+KEY_STEPS_DATASET = "whose held-out vbt episodes; default the (first) checkpoint's own version"
+
+
+@router.get("/key-steps", response_model=list[KeyStepSummary])
+def compared_key_steps(session: SessionDep, _: ResearcherUser,
+                       checkpoint: list[int] = Query(min_length=1, description="checkpoint ids, compared"),
+                       dataset: str | None = Query(None, description=KEY_STEPS_DATASET),
+                       version: int | None = Query(None, ge=1)):
+    checkpoints = [_checkpoint(session, checkpoint_id) for checkpoint_id in checkpoint]
+    return _computed(lambda: analysis.key_step_comparison(session, checkpoints, dataset, version))
+
+
 @router.get("/{checkpoint_id}/values", response_model=EpisodeValues)
 def episode_values(checkpoint_id: int, session: SessionDep, _: ResearcherUser,
                    episode: int = Query(description="episode id")):
@@ -44,10 +59,10 @@ def episode_values(checkpoint_id: int, session: SessionDep, _: ResearcherUser,
 
 @router.get("/{checkpoint_id}/key-steps", response_model=KeyStepSummary)
 def key_steps(checkpoint_id: int, session: SessionDep, _: ResearcherUser,
-              dataset: str | None = Query(None, description="whose held-out VBT episodes; default the checkpoint's"),
+              dataset: str | None = Query(None, description=KEY_STEPS_DATASET),
               version: int | None = Query(None, ge=1)):
     checkpoint = _checkpoint(session, checkpoint_id)
-    return _computed(lambda: analysis.key_step_summary(session, checkpoint, dataset, version))
+    return _computed(lambda: analysis.key_step_comparison(session, [checkpoint], dataset, version)[0])
 
 
 @router.get("/{checkpoint_id}/q-histogram", response_model=QHistograms)

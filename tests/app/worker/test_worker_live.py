@@ -14,11 +14,11 @@ from sqlalchemy import select
 
 from app.db.loading import load_transitions
 from app.db.migrate import open_store
-from app.db.models import Checkpoint, Episode, EvaluationEpisode
+from app.db.models import Checkpoint, Dataset, DatasetEpisode, Episode, EvaluationEpisode
 from tests.app.worker.seed import seed_store, train_params, vbt
 from tests.conftest import server_env, start_server
 from vbt_core.learn import load_model
-from vbt_core.learn.analysis import batch_values
+from vbt_core.learn.analysis import KEY_KINDS, batch_values
 
 # What a labeler's queue may say, and nothing else (as tests/app/labels/test_labels_api.py).
 NEXT_KEYS, ITEM_KEYS, TALLY_KEYS = {"item", "remaining", "tally"}, {"episode_id", "final", "recent"}, \
@@ -125,11 +125,12 @@ def model_values(server, checkpoint: dict, episode_id: int):
 
 
 def test_values_one_per_step_with_key_events(server):
-    """The values served are the model's, and the key-step means are the means at the events."""
+    """The values served are the model's, and the key-step means are the means, over the held-out
+    vbt episodes holding all three key events, at each one's first event of each kind."""
     checkpoint = server.request("GET", "/api/checkpoints", server.researcher)[1][0]
     heldout = server.request("GET", "/api/research/datasets/d/episodes?split=heldout", server.researcher)[1]
     assert heldout
-    served = {}
+    served, first = {}, {}  # per held-out episode its values; per key-step episode its first step of each kind
     for episode in heldout:
         status, values = server.request("GET", f"/api/checkpoints/{checkpoint['id']}/values?episode={episode['id']}",
                                         server.researcher)
@@ -141,15 +142,29 @@ def test_values_one_per_step_with_key_events(server):
         np.testing.assert_allclose(values["q"], q, rtol=1e-5, atol=1e-6)
         np.testing.assert_allclose(values["v"], v, rtol=1e-5, atol=1e-6)
         served[episode["id"]] = values
-    assert {e["kind"] for e in stored["key_events"]} >= {"missed_grasp", "recovery_open", "successful_grasp"}
+        steps = {}
+        for event in sorted(values["key_events"], key=lambda e: e["step"]):
+            steps.setdefault(event["kind"], event["step"])
+        if episode["protocol"] == "vbt" and set(KEY_KINDS) <= set(steps):
+            first[episode["id"]] = steps
+    assert first, "the scripted VBT episodes hold all three key events"
     status, summary = server.request("GET", f"/api/checkpoints/{checkpoint['id']}/key-steps", server.researcher)
-    assert status == 200 and summary["episodes"] == len(heldout)
-    assert summary["key_steps"]["missed_grasp"]["q"]["n"] >= len(heldout)
+    assert status == 200 and summary["episode_ids"] == sorted(first) and summary["episodes"] == len(first)
     for kind, at in summary["key_steps"].items():
         for head in ("q", "v"):
-            found = [c[head][min(e["step"], c["num_steps"] - 1)] for c in served.values()
-                     for e in c["key_events"] if e["kind"] == kind]
-            assert at[head]["n"] == len(found) and at[head]["mean"] == pytest.approx(np.mean(found), rel=1e-5)
+            found = [served[i][head][min(first[i][kind], served[i]["num_steps"] - 1)] for i in first]
+            assert at[head]["n"] == len(first) and at[head]["mean"] == pytest.approx(np.mean(found), rel=1e-5)
+    status, compared = server.request("GET", f"/api/checkpoints/key-steps?checkpoint={checkpoint['id']}"
+                                      f"&checkpoint={checkpoint['id']}&dataset=d&version=1", server.researcher)
+    assert status == 200 and compared == [summary, summary]
+    with open_store(server.database_url).begin() as session:  # held out: what the checkpoint trained on
+        trained = session.scalars(select(DatasetEpisode.episode_id).join(Dataset).where(
+            Dataset.name == "d", DatasetEpisode.split == "train")).all()
+        session.add(Dataset(name="d-train", version=1, label_source="simulator", spec={},
+                            members=[DatasetEpisode(episode_id=i, split="heldout") for i in trained]))
+    status, refused = server.request("GET", f"/api/checkpoints/key-steps?checkpoint={checkpoint['id']}&dataset=d-train",
+                                     server.researcher)
+    assert status == 409 and f"checkpoint {checkpoint['id']} was trained on" in refused["detail"]
     status, hist = server.request("GET", f"/api/checkpoints/{checkpoint['id']}/q-histogram?bins=10", server.researcher)
     assert status == 200 and len(hist["edges"]) == 11 and sum(hist["heldout"]["counts"]) == hist["heldout"]["n"] > 0
     labeler = server.add_user("lara", "labeler")

@@ -4,18 +4,31 @@ histograms (the store's side is tested through the API in tests/app/worker)."""
 import numpy as np
 import pytest
 
-from vbt_core.learn.analysis import histograms, key_step_values
+from vbt_core.learn.analysis import first_key_steps, histograms, key_step_values
 
 
-def test_key_steps_read_q_and_v_at_each_event_with_standard_errors():
-    values = {1: (np.array([0.0, 1.0, 2.0]), np.array([5.0, 6.0, 7.0])), 2: (np.array([10.0, 11.0]), np.zeros(2))}
-    events = [(1, 1, "missed_grasp"), (2, 0, "missed_grasp"), (1, 3, "successful_grasp")]
-    summary = key_step_values(values, events)
+def test_first_key_steps_take_each_kinds_first_event_of_episodes_holding_all_three():
+    events = [(1, 9, "missed_grasp"), (1, 3, "missed_grasp"), (1, 5, "recovery_open"), (1, 12, "recovery_open"),
+              (1, 20, "successful_grasp"), (1, 8, "release"),
+              (2, 4, "missed_grasp"), (2, 6, "successful_grasp"),  # no recovery: left out
+              (3, 2, "successful_grasp"), (3, 0, "missed_grasp"), (3, 1, "recovery_open")]
+    assert first_key_steps(events) == {1: {"missed_grasp": 3, "recovery_open": 5, "successful_grasp": 20},
+                                       3: {"missed_grasp": 0, "recovery_open": 1, "successful_grasp": 2}}
+
+
+def test_key_steps_read_q_and_v_at_each_episodes_key_step_with_standard_errors():
+    values = {1: (np.array([0.0, 1.0, 2.0]), np.array([5.0, 6.0, 7.0])),
+              2: (np.array([10.0, 11.0]), np.zeros(2)),
+              3: (np.array([99.0]), np.array([99.0]))}  # not among the key steps: not read
+    key_steps = {1: {"missed_grasp": 1, "recovery_open": 0, "successful_grasp": 3},
+                 2: {"missed_grasp": 0, "recovery_open": 1, "successful_grasp": 1}}
+    summary = key_step_values(values, key_steps)
     assert summary["missed_grasp"]["q"] == {"mean": 5.5, "se": pytest.approx(4.5), "n": 2}
     assert summary["missed_grasp"]["v"]["mean"] == 3.0
     # An event on the observation after the last action reads the last step.
-    assert summary["successful_grasp"]["q"] == {"mean": 2.0, "se": None, "n": 1}
-    assert summary["recovery_open"]["v"] == {"mean": None, "se": None, "n": 0}
+    assert summary["successful_grasp"]["q"] == {"mean": 6.5, "se": pytest.approx(4.5), "n": 2}
+    assert summary["recovery_open"]["v"] == {"mean": 2.5, "se": pytest.approx(2.5), "n": 2}
+    assert key_step_values(values, {})["recovery_open"]["q"] == {"mean": None, "se": None, "n": 0}
 
 
 def test_histograms_share_their_edges_and_compare_as_densities():
