@@ -208,27 +208,40 @@ function barChart(title, groups, series) {
   return chart;
 }
 
+// Every checkpoint with a Q, in one request, over one episode set: the held-out vbt episodes
+// of the named dataset (default: the first checkpoint's) that hold all three key events.
 $("key-refresh").addEventListener("click", async () => {
-  const dataset = $("key-dataset").value.trim();
-  const rows = [];
-  const summaries = [];
-  for (const c of checkpoints.filter((k) => k.algo !== "bc")) {
-    const s = await api(`/checkpoints/${c.id}/key-steps${dataset ? `?dataset=${encodeURIComponent(dataset)}` : ""}`);
-    summaries.push({ c, s });
-    rows.push(row([c.id, s.dataset, c.algo, s.episodes, ...KEY_KINDS.map((k) => fmt(s.key_steps[k].q)),
-      ...KEY_KINDS.map((k) => fmt(s.key_steps[k].v))]));
+  const withQ = checkpoints.filter((c) => c.algo !== "bc");
+  const query = new URLSearchParams(withQ.map((c) => ["checkpoint", c.id]));
+  if ($("key-dataset").value.trim()) query.append("dataset", $("key-dataset").value.trim());
+  if ($("key-version").value) query.append("version", $("key-version").value);
+  $("key-rows").replaceChildren();
+  $("key-plot").replaceChildren();
+  let summaries;
+  try {
+    if (!withQ.length) throw new Error("no checkpoint with a Q yet");
+    summaries = await api(`/checkpoints/key-steps?${query}`);
+  } catch (error) {
+    $("key-set").textContent = error.message;
+    return;
   }
-  $("key-rows").replaceChildren(...rows);
-  const series = (head) => summaries.map(({ c, s }) => ({ label: `#${c.id} ${c.algo} on ${s.dataset}`,
-    values: KEY_KINDS.map((k) => s.key_steps[k][head]) }));
-  const legend = summaries.map(({ c, s }, i) => {
+  const shared = summaries[0];
+  $("key-set").textContent = `n = ${shared.episodes}: the held-out vbt episodes of ${shared.dataset} v${shared.version} `
+    + `holding all three key events (${shared.episode_ids.join(", ") || "none"}), the same for every checkpoint`;
+  const compared = summaries.map((s) => ({ s, c: withQ.find((c) => c.id === s.checkpoint_id) }));
+  const name = (c) => `#${c.id} ${c.algo} on ${c.dataset} v${c.dataset_version}`;
+  $("key-rows").replaceChildren(...compared.map(({ c, s }) => row([c.id, `${c.dataset} v${c.dataset_version}`, c.algo,
+    s.episodes, ...KEY_KINDS.map((k) => fmt(s.key_steps[k].q)), ...KEY_KINDS.map((k) => fmt(s.key_steps[k].v))])));
+  const series = (head) => compared.map(({ c, s }) => ({ label: name(c), values: KEY_KINDS.map((k) => s.key_steps[k][head]) }));
+  const legend = compared.map(({ c }, i) => {
     const item = document.createElement("span");
     item.style.color = COLORS[i % COLORS.length];
-    item.textContent = `■ #${c.id} ${c.algo} on ${s.dataset}  `;
+    item.textContent = `■ ${name(c)}  `;
     return item;
   });
-  $("key-plot").replaceChildren(barChart("mean Q(s, a) at the key step", KEY_KINDS, series("q")),
-    barChart("mean V(s) at the key step", KEY_KINDS, series("v")), document.createElement("br"), ...legend);
+  $("key-plot").replaceChildren(barChart(`mean Q(s, a) at the key step (n=${shared.episodes})`, KEY_KINDS, series("q")),
+    barChart(`mean V(s) at the key step (n=${shared.episodes})`, KEY_KINDS, series("v")), document.createElement("br"),
+    ...legend);
 });
 
 // --- A/B evaluation -----------------------------------------------------------------------

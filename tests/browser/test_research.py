@@ -73,6 +73,14 @@ def test_train_from_the_page_then_inspect_values(browser, server):
     page.click("#key-refresh")
     page.wait_for_selector("#key-rows tr")
     assert "±" in page.text_content("#key-rows")
+    key_requests = [url for url in requested if "key-steps" in url]
+    checkpoint_id = server.request("GET", "/api/checkpoints", token)[1][0]["id"]
+    assert len(key_requests) == 1 and key_requests[0].endswith(f"/api/checkpoints/key-steps?checkpoint={checkpoint_id}")
+    summary = server.request("GET", f"/api/checkpoints/key-steps?checkpoint={checkpoint_id}", token)[1][0]
+    assert summary["episodes"] > 0  # the page says n and which episodes
+    assert page.text_content("#key-set").startswith(f"n = {summary['episodes']}: the held-out vbt episodes of d v1")
+    assert ", ".join(map(str, summary["episode_ids"])) in page.text_content("#key-set")
+    assert page.text_content("#key-rows td:nth-child(4)") == str(summary["episodes"])
     q_cells = page.eval_on_selector_all("#key-rows td:nth-child(n+5):nth-child(-n+7)", "tds => tds.map(t => t.textContent)")
     charts = page.locator("#key-plot svg.bars")
     assert charts.count() == 2  # Q and V
