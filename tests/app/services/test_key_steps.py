@@ -1,39 +1,32 @@
 """The key-step summary's episode set, from a real SQLite store of synthetic episodes: held-out
 `vbt` episodes holding all three key events, the first event of each kind, one set for every
-compared checkpoint, and a refusal when a checkpoint trained on any of them. The models are
-stand-ins whose Q and V read the frame, so every mean is known."""
+compared checkpoint, and a refusal when a checkpoint trained on any of them. The checkpoints
+are tiny real IQL runs on the datasets' train splits; the expected means are read off each
+model's own Q and V curves at the first event steps."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from app.db.loading import load_transitions
 from app.db.migrate import open_store
 from app.db.models import Checkpoint, Dataset, DatasetEpisode, KeyEvent
 from app.services import analysis
+from app.services.training import train_config, train_on_dataset
 from tests.app.db.store_helpers import record_synthetic
+from tests.app.worker.seed import TINY_NET
+from vbt_core.learn import load_model
+from vbt_core.learn.analysis import batch_values
 
 ALL_THREE = {"missed_grasp": 1, "recovery_open": 2, "successful_grasp": 4}
 
 
-class FrameModel:
-    """Q = the newest frame's value (seed * 7 + step, as synthetic_obs draws it) plus `offset`;
-    V = Q - 1."""
-
-    def __init__(self, offset: float):
-        self.offset = offset
-
-    def q(self, observations, actions):
-        return observations["wrist"][:, -1, 0, 0, 0].astype(np.float64) + self.offset
-
-    def v(self, observations):
-        return self.q(observations, None) - 1.0
-
-
-@pytest.fixture
-def store(tmp_path, monkeypatch):
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
     """Episodes by name; datasets "d" (train: t1, t2; held out: the rest), "f" (train: t2) and
     "e" (train: a), both of them holding out t1; checkpoints c1, c2 and c3 trained on d, f and e."""
+    tmp_path = tmp_path_factory.mktemp("key-steps")
     sessions = open_store(f"sqlite:///{tmp_path / 'vbt.db'}")
     events = {"a": [(3, "missed_grasp"), (1, "missed_grasp"), (2, "recovery_open"), (5, "recovery_open"),
                     (4, "successful_grasp"), (0, "release")],
@@ -53,13 +46,18 @@ def store(tmp_path, monkeypatch):
             session.add(Dataset(name=dataset, version=1, label_source="simulator", spec={}, members=[
                 *(DatasetEpisode(episode_id=ids[n], split="train") for n in train),
                 *(DatasetEpisode(episode_id=ids[n], split="heldout") for n in held_out)]))
-        checkpoints = [Checkpoint(dataset=dataset, dataset_version=1, algo="iql", preset="small", step=1,
-                                  path=f"/runs/{i}") for i, dataset in enumerate(("d", "f", "e"), start=1)]
-        session.add_all(checkpoints)
-    offsets = {checkpoint.id: 100.0 * i for i, checkpoint in enumerate(checkpoints)}
-    monkeypatch.setattr(analysis, "model_of", lambda checkpoint: FrameModel(offsets[checkpoint.id]))
-    yield sessions, ids, [c.id for c in checkpoints]
+    config = train_config({"algo": "iql", "steps": 2, "batch_size": 4, "net": TINY_NET})
+    checkpoints = [train_on_dataset(sessions, tmp_path, dataset, config).id for dataset in ("d", "f", "e")]
+    yield sessions, ids, checkpoints
     sessions.kw["bind"].dispose()
+
+
+def curves(sessions, checkpoint_id: int, episode_id: int):
+    """The checkpoint's model's Q and V over one stored episode."""
+    with sessions() as session:
+        row = session.get(Checkpoint, checkpoint_id)
+        data = load_transitions(session, [episode_id], {episode_id: True})
+        return batch_values(load_model(row.path, row.step), data.episode(episode_id))
 
 
 def test_held_out_vbt_episodes_with_all_three_events_give_their_first_of_each_kind(store):
@@ -75,18 +73,20 @@ def test_compared_checkpoints_share_one_episode_set_the_first_ones_by_default(st
     sessions, ids, (c1, c2, _) = store
     with sessions() as session:
         summaries = analysis.key_step_comparison(session, [session.get(Checkpoint, c) for c in (c1, c2)])
-    seed = {name: i for i, name in enumerate(ids)}  # record_synthetic's seeds, in order
-    for summary, offset in zip(summaries, (0.0, 100.0)):
+    first = {ids["a"]: {"missed_grasp": 1, "recovery_open": 2, "successful_grasp": 4},
+             ids["c"]: {"missed_grasp": 0, "recovery_open": 3, "successful_grasp": 5}}
+    for summary, checkpoint in zip(summaries, (c1, c2)):
         assert (summary["dataset"], summary["version"], summary["episodes"]) == ("d", 1, 2)
         assert summary["episode_ids"] == [ids["a"], ids["c"]]
-        # Q at step t reads the frame at t: seed * 7 + t.
-        missed = [seed["a"] * 7 + 1 + offset, seed["c"] * 7 + 0 + offset]
-        assert summary["key_steps"]["missed_grasp"]["q"] == {"mean": pytest.approx(np.mean(missed)),
-                                                             "se": pytest.approx(np.std(missed, ddof=1) / np.sqrt(2)),
-                                                             "n": 2}
-        assert summary["key_steps"]["successful_grasp"]["v"]["mean"] == \
-            pytest.approx(np.mean([seed["a"] * 7 + 4, seed["c"] * 7 + 5]) + offset - 1.0)
+        values = {e: curves(sessions, checkpoint, e) for e in first}
+        for kind in ALL_THREE:
+            for head, index in (("q", 0), ("v", 1)):
+                at = [values[e][index][steps[kind]] for e, steps in first.items()]
+                assert summary["key_steps"][kind][head] == {
+                    "mean": pytest.approx(np.mean(at), rel=1e-5),
+                    "se": pytest.approx(np.std(at, ddof=1) / np.sqrt(2), rel=1e-4), "n": 2}, (kind, head)
     assert [s["checkpoint_id"] for s in summaries] == [c1, c2]
+    assert summaries[0]["key_steps"] != summaries[1]["key_steps"], "each checkpoint's own values"
 
 
 def test_an_episode_set_a_compared_checkpoint_trained_on_is_refused_naming_it(store):
