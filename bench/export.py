@@ -49,7 +49,7 @@ def make_store(data_dir: Path, total: int) -> None:
     sessions = open_store(f"sqlite:///{data_dir / 'vbt.db'}")
     STORE_BENCH["record"](sessions, config, observations, states, total)
     with sessions.begin() as session:
-        create_dataset(session, "bench", {"vbt": 1.0}, total, holdout=0.1)
+        create_dataset(session, "bench", {STORE_BENCH["PROTOCOL"]: 1.0}, total, holdout=0.1)
     sessions.kw["bind"].dispose()
 
 

@@ -33,6 +33,9 @@ from vbt_core.sim import Action, ShirtGraspEnv, SimConfig
 EPISODE_STEPS = 100
 BATCH = 256
 
+# Replayed steps follow no protocol: a coverage dataset takes any labelled episode (a VBT or
+# Success one only conforming successes).
+PROTOCOL = "coverage"
 
 def simulate(config: SimConfig, seeds: int, steps: int) -> tuple[list[dict], list[np.ndarray], float]:
     """Real observations and physics states from a wandering, grasping arm; and sim steps/s."""
@@ -63,7 +66,7 @@ def record(sessions, config: SimConfig, observations: list[dict], states: list[n
     info = {"lift_fraction": 0.0, "success": False, "grasped": False}
     start = time.perf_counter()
     for episode in range(total_steps // EPISODE_STEPS):
-        rec.start("vbt", episode, config.to_dict(), observations[0])
+        rec.start(PROTOCOL, episode, config.to_dict(), observations[0])
         for t in range(EPISODE_STEPS):
             k = (episode * EPISODE_STEPS + t) % len(states)
             last = t == EPISODE_STEPS - 1
@@ -86,7 +89,7 @@ def main() -> None:
         sessions = open_store(f"sqlite:///{path}")
         steps_per_s = record(sessions, config, observations, states, total)
         with sessions.begin() as session:
-            create_dataset(session, "bench", {"vbt": 1.0}, total)
+            create_dataset(session, "bench", {PROTOCOL: 1.0}, total)
         sessions.kw["bind"].dispose()
         with sqlite3.connect(path) as raw:
             raw.execute("PRAGMA wal_checkpoint(TRUNCATE)")
