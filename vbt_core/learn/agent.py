@@ -1,6 +1,9 @@
 """The learner's whole state as one pytree: what the jitted updates take and return, and
 what a checkpoint holds. Parameters are one dict, {"encoder", "actor", and "critic" and
-"value" where the algorithm learns them}, under one Adam.
+"value" where the algorithm learns them}, under one Adam. Algorithms with a critic keep a
+target network beside them: the Polyak average of the encoder and the critic together, as
+jaxrl2's pixel IQL averages its whole critic, so that targets never move with the online
+encoder.
 """
 
 from __future__ import annotations
@@ -19,10 +22,12 @@ from vbt_core.learn.networks import Networks
 from vbt_core.learn.preprocess import prepare_observations
 from vbt_core.learn.source import example_observations
 
+TARGET = ("encoder", "critic")  # what the target network averages
+
 @flax.struct.dataclass
 class Agent:
     state: TrainState  # params, Adam state, step
-    target_critic: dict | None  # Polyak average of params["critic"]
+    target: dict | None  # Polyak average of the TARGET parts of params (learner.py)
     rng: jax.Array  # raw key data (keys.py)
 
     @property
@@ -50,4 +55,9 @@ def create_agent(config: TrainConfig, spec: dict) -> Agent:
     rng, key = jax.random.split(new_key(config.seed))
     params = init_params(config.learning_part(), example_observations(spec), key)
     state = TrainState.create(apply_fn=None, params=params, tx=optax.adam(config.lr))
-    return Agent(state=state, target_critic=params.get("critic"), rng=pack(rng))
+    return Agent(state=state, target=target_part(params) if "critic" in params else None, rng=pack(rng))
+
+
+def target_part(params: dict) -> dict:
+    """The parameters the target network averages: the encoder and the critic."""
+    return {name: params[name] for name in TARGET}

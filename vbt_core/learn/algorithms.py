@@ -15,8 +15,9 @@ from importlib import import_module
 class Algorithm:
     name: str
     heads: tuple[str, ...]  # parameter subtrees besides "encoder"
-    # The critic whose Q the policy's advantage reads, so the Q that analysis shows is the Q
-    # that steered the policy: IQL weights by the target critic, AWAC by the online one.
+    # The network whose Q the policy's advantage reads, so the Q that analysis shows is the
+    # Q that steered the policy: IQL weights by the target network (encoder and critic),
+    # AWAC by the online one.
     advantage_critic: str | None = None  # "target" or "online"
 
     @property

@@ -4,10 +4,10 @@
 - pi by likelihood weighted with exp(beta * (Q(s, a) - V(s))), V(s) = E_{a~pi} Q(s, a)
   estimated from `awac_samples` draws, clipped at max_weight, or (awac_weights="batch",
   rlkit's default) normalised over the batch: softmax(beta * A) times the batch size;
-- target Q soft-updated towards Q (learner.py).
+- the target network (encoder and critic) soft-updated towards them (learner.py).
 
-The losses are summed and stepped together. The encoder is trained by the Q loss; pi, and
-the targets, read its features through stop_gradient.
+The losses are summed and stepped together. The online encoder is trained by the Q loss;
+pi reads its features through stop_gradient. `targets` reads only the target encoder.
 """
 
 from __future__ import annotations
@@ -20,18 +20,25 @@ from vbt_core.learn.losses import actor_loss, advantage_weights, batch_advantage
 from vbt_core.learn.networks import Networks
 
 
-def loss(params, target_critic, batch, key, config):
+def targets(params, target, batch, key, config):
+    """The TD target r + gamma * mask * min target Q(s', a'), a' ~ pi(s'), with s' through
+    the target encoder only: pi draws a' from those features too (they feed nothing but the
+    target), so s' costs one encoder pass. A constant to the loss (losses.py stops it)."""
+    nets = Networks.of(config.network)
+    next_features = nets.encoder.apply(target["encoder"], batch["next_observations"])
+    next_actions = nets.actor.apply(params["actor"], next_features).sample(key)
+    next_q = nets.critic.apply(target["critic"], next_features, next_actions).min(0)
+    return batch["rewards"] + config.gamma * batch["masks"] * next_q
+
+
+def loss(params, target, batch, key, config):
     nets = Networks.of(config.network)
     next_key, pi_key = jax.random.split(key)
+    td_target = targets(params, target, batch, next_key, config)
     features = nets.encoder.apply(params["encoder"], batch["observations"])
     fixed = jax.lax.stop_gradient(features)
-    next_features = jax.lax.stop_gradient(nets.encoder.apply(params["encoder"], batch["next_observations"]))
     actions = batch["actions"]
     pi = nets.actor.apply(params["actor"], fixed)
-
-    next_actions = jax.lax.stop_gradient(nets.actor.apply(params["actor"], next_features).sample(next_key))
-    next_q = nets.critic.apply(target_critic, next_features, next_actions).min(0)
-    td_target = batch["rewards"] + config.gamma * batch["masks"] * next_q
     q_loss, q_info = critic_loss(nets, params["critic"], features, actions, td_target)
 
     # Q at the data's action and at `awac_samples` draws from pi: (1 + N, B).

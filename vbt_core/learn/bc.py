@@ -10,7 +10,7 @@ from vbt_core.learn.losses import actor_loss
 from vbt_core.learn.networks import Networks
 
 
-def loss(params, target_critic, batch, key, config):
+def loss(params, target, batch, key, config):
     nets = Networks.of(config.network)
     features = nets.encoder.apply(params["encoder"], batch["observations"])
     return actor_loss(nets, params["actor"], features, batch["actions"], jnp.ones_like(batch["rewards"]))

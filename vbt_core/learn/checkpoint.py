@@ -1,5 +1,5 @@
-"""Checkpoints with orbax: the whole Agent pytree (parameters, Adam state, target critic, JAX
-key) beside a JSON record of what is needed to rebuild and resume it: the config, the
+"""Checkpoints with orbax: the whole Agent pytree (parameters, Adam state, target network,
+JAX key) beside a JSON record of what is needed to rebuild and resume it: the config, the
 observation spec, and the data sampler's numpy bit-generator state.
 
     <workdir>/checkpoints/<step>/{agent, meta}

@@ -110,7 +110,7 @@ class TrainConfig:
     batch_size: int = setting(64, "transitions per gradient step")
     lr: float = setting(3e-4, "Adam's learning rate")
     gamma: float = setting(0.99, "discount")
-    tau: float = setting(0.005, "rate of the target critic's soft update")
+    tau: float = setting(0.005, "rate of the target network's (encoder and critic) soft update")
     expectile: float = setting(0.9, "IQL's expectile for V")
     beta: float = setting(10.0, "inverse temperature, multiplies the advantage (config.py's docstring)")
     max_weight: float = setting(100.0, "advantage weights are clipped here")

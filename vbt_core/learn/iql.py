@@ -3,12 +3,12 @@
 - V(s) by expectile regression onto min of the twin target Q(s, a), a from the data;
 - Q(s, a) by TD onto r + gamma * mask * V(s');
 - pi by likelihood weighted with exp(beta * (Q_target(s, a) - V(s))), clipped at max_weight;
-- target Q soft-updated towards Q (learner.py).
+- the target network (encoder and critic) soft-updated towards them (learner.py).
 
 Only dataset actions are ever evaluated. The three losses are summed and stepped together
 from the same parameters (the authors' code steps V, then Q and pi with the new V: one step
-of lag, same fixed point). The encoder is trained by the Q and V losses; pi, and the targets,
-read its features through stop_gradient.
+of lag, same fixed point). The online encoder is trained by the Q and V losses; pi reads
+its features through stop_gradient. `targets` reads only the target encoder.
 """
 
 from __future__ import annotations
@@ -20,18 +20,27 @@ from vbt_core.learn.losses import actor_loss, advantage_weights, critic_loss, va
 from vbt_core.learn.networks import Networks
 
 
-def loss(params, target_critic, batch, key, config):
+def targets(params, target, batch, key, config):
+    """(min twin target Q(s, a), r + gamma * mask * V(s')): what V's expectile, the advantage
+    and Q's TD regress onto, all through the target encoder. V has no target copy (the
+    authors' code); it reads s' through the target encoder, the only encoder pass over s'.
+    Constants to the losses (losses.py stops their gradients)."""
     nets = Networks.of(config.network)
+    features = nets.encoder.apply(target["encoder"], batch["observations"])
+    next_features = nets.encoder.apply(target["encoder"], batch["next_observations"])
+    target_q = nets.critic.apply(target["critic"], features, batch["actions"]).min(0)
+    next_v = nets.value.apply(params["value"], next_features)
+    return target_q, batch["rewards"] + config.gamma * batch["masks"] * next_v
+
+
+def loss(params, target, batch, key, config):
+    nets = Networks.of(config.network)
+    target_q, td_target = targets(params, target, batch, key, config)
     features = nets.encoder.apply(params["encoder"], batch["observations"])
     fixed = jax.lax.stop_gradient(features)
-    next_features = jax.lax.stop_gradient(nets.encoder.apply(params["encoder"], batch["next_observations"]))
     actions = batch["actions"]
 
-    target_q = nets.critic.apply(target_critic, fixed, actions).min(0)
     v_loss, v_info, v = value_loss(nets, params["value"], features, target_q, config.expectile)
-
-    next_v = nets.value.apply(params["value"], next_features)
-    td_target = batch["rewards"] + config.gamma * batch["masks"] * next_v
     q_loss, q_info = critic_loss(nets, params["critic"], features, actions, td_target)
 
     advantages = target_q - v  # advantage_weights stops the gradient

@@ -3,7 +3,7 @@
 A step is four jitted stages: prepare the batch (layout, scale, normalise; frames not yet at
 the network's size are resized here), augment its geometry, augment its pixels, then
 `learn`: the gradient of the loss over all parameters, one Adam step, and the target
-critic's Polyak update. The stage boundaries are deliberate: XLA's CPU
+network's Polyak update (encoder and critic together, agent.py). The stage boundaries are deliberate: XLA's CPU
 compiler ignores optimization barriers and, in one program, fused the resize and the
 augmentations into the gathers and the layout copies that the convolutions' weight
 gradients want, recomputing them many times over (the IQL step took 3-5x longer).
@@ -18,13 +18,13 @@ from functools import partial
 import jax
 import optax
 
-from vbt_core.learn.agent import Agent
+from vbt_core.learn.agent import Agent, target_part
 from vbt_core.learn.augment import GEOMETRY, PIXELS, augment, geometry_stage, pixel_stage
 from vbt_core.learn.config import TrainConfig
 from vbt_core.learn.keys import pack, unpack
 from vbt_core.learn.preprocess import prepare_batch
 
-# loss(params, target_critic, batch, key, config) -> (loss, metrics)
+# loss(params, target, batch, key, config) -> (loss, metrics)
 Loss = Callable[..., tuple[jax.Array, dict]]
 
 
@@ -47,12 +47,12 @@ def augment_batch(key: jax.Array, batch: dict, config: TrainConfig) -> dict:
 @partial(jax.jit, static_argnames=("config", "loss"))
 def learn(agent: Agent, batch: dict, key: jax.Array, config: TrainConfig, loss: Loss) -> tuple[Agent, dict]:
     """The gradient of `loss` over all parameters, one Adam step, the target's Polyak step."""
-    grads, metrics = jax.grad(loss, has_aux=True)(agent.params, agent.target_critic, batch, key, config)
+    grads, metrics = jax.grad(loss, has_aux=True)(agent.params, agent.target, batch, key, config)
     state = agent.state.apply_gradients(grads=grads)
-    target = agent.target_critic
+    target = agent.target
     if target is not None:
-        target = optax.incremental_update(state.params["critic"], target, config.tau)
-    return agent.replace(state=state, target_critic=target), metrics
+        target = optax.incremental_update(target_part(state.params), target, config.tau)
+    return agent.replace(state=state, target=target), metrics
 
 
 @dataclass(frozen=True)

@@ -71,17 +71,18 @@ def _act(params, obs, key, config):
 
 class Model:
     def __init__(self, config: TrainConfig, params: dict, step: int = 0, env: EnvSpec | None = None,
-                 target_critic: dict | None = None):
+                 target: dict | None = None):
         """env: the contract of the data it learned from (None for data that did not say).
-        target_critic: the Polyak-averaged critic; q() and v() read it where the algorithm's
-        advantage does (IQL), so the Q shown is the Q that steered the policy."""
+        target: the target network (Agent.target: Polyak-averaged encoder and critic); q()
+        reads it where the algorithm's advantage does (IQL), so the Q shown is the Q that
+        steered the policy. v() reads the online parameters, as the advantage does."""
         if env is not None and env.max_delta != MAX_DELTA:
             raise ValueError(f"env.max_delta: the model scales actions by the contract's {MAX_DELTA}, "
                              f"its data were recorded with {env.max_delta}")
         self.config, self.params, self.step, self.env = config, params, step, env
         self._static = config.learning_part()  # runs of different lengths share compiled code
-        steering = ALGORITHMS[config.algo].advantage_critic == "target" and target_critic is not None
-        self._critic_params = {**params, "critic": target_critic} if steering else params
+        steering = ALGORITHMS[config.algo].advantage_critic == "target" and target is not None
+        self._q_params = {**params, **target} if steering else params
 
     @property
     def algo(self) -> str:
@@ -92,14 +93,14 @@ class Model:
             raise ValueError(f"{what}: this checkpoint was trained with {self.algo}, which learns no {head}")
 
     def q(self, obs: dict, actions: np.ndarray) -> np.ndarray:
-        """min of the twin Q(s, a), (B,), of the critic the advantage reads."""
+        """min of the twin Q(s, a), (B,), of the network the advantage reads."""
         self._needs("critic", "q")
-        return np.asarray(_q(self._critic_params, obs, actions, self._static))
+        return np.asarray(_q(self._q_params, obs, actions, self._static))
 
     def v(self, obs: dict) -> np.ndarray:
         """V(s), (B,): IQL's value network; for AWAC, E_pi Q from V_SAMPLES draws."""
         self._needs("critic", "v")
-        return np.asarray(_v(self._critic_params, obs, self._static))
+        return np.asarray(_v(self.params, obs, self._static))
 
     def pi(self, obs: dict) -> dict[str, np.ndarray]:
         """The policy in env units: mean and std of dx, dy, dz (metres), P(gripper closed), P(terminate)."""
@@ -125,4 +126,4 @@ def load_model(workdir: str | Path, step: int | None = None) -> Model:
         checkpoints.close()
     env = meta.get("env")
     return Model(TrainConfig.from_dict(meta["config"]), jax.device_get(agent.params), meta["step"],
-                 None if env is None else EnvSpec.from_dict(env), jax.device_get(agent.target_critic))
+                 None if env is None else EnvSpec.from_dict(env), jax.device_get(agent.target))

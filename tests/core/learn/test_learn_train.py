@@ -81,7 +81,7 @@ def test_loaded_model_evaluates_q_v_pi_on_raw_batches(episodes, full_run):
     actions = model.act(obs)
     assert actions.shape == (5, 5) and set(np.unique(actions[:, 3:])) <= {0.0, 1.0}
     assert np.isfinite(model.log_prob(obs, batch["actions"])).all()
-    same = Model(image_config(), agent.params, target_critic=agent.target_critic)
+    same = Model(image_config(), agent.params, target=agent.target)
     assert np.allclose(same.q(obs, batch["actions"]), model.q(obs, batch["actions"]), atol=1e-6)
 
 
@@ -164,12 +164,17 @@ def test_bad_config_names_the_field():
         TrainConfig.from_dict({**TrainConfig().to_dict(), "net": {**TINY_IMAGES.__dict__, "blocks": (1,)}})
 
 
-def test_iqls_served_q_is_the_target_critic_its_advantage_reads(episodes, full_run):
+def test_iqls_served_q_is_the_target_network_its_advantage_reads(episodes, full_run):
+    """q(): the target encoder with the target critic; v(): the online V, as the advantage."""
     workdir, agent = full_run
     model = load_model(workdir)
     batch = episodes.batch(np.arange(5))
     obs, actions = batch["observations"], batch["actions"]
-    target = Model(model.config, {**model.params, "critic": jax.device_get(agent.target_critic)})
+    target = jax.device_get(agent.target)
+    served = Model(model.config, {**model.params, **target})
     online = Model(model.config, model.params)
-    assert np.allclose(model.q(obs, actions), target.q(obs, actions), atol=1e-6)
-    assert not np.allclose(model.q(obs, actions), online.q(obs, actions), atol=1e-6)
+    online_encoder = Model(model.config, {**model.params, "critic": target["critic"]})
+    assert np.allclose(model.q(obs, actions), served.q(obs, actions), atol=1e-6)
+    for other in (online, online_encoder):
+        assert not np.allclose(model.q(obs, actions), other.q(obs, actions), atol=1e-6)
+    assert np.array_equal(model.v(obs), online.v(obs))

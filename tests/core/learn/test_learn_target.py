@@ -1,0 +1,80 @@
+"""The target network: the encoder and the critic Polyak-averaged together, and the only
+encoder that the targets read (issue 12, item 1.2)."""
+
+from importlib import import_module
+
+import jax
+import numpy as np
+import pytest
+
+from vbt_core.learn import AugmentConfig, TrainConfig
+from vbt_core.learn.agent import create_agent, target_part
+from vbt_core.learn.algorithms import ALGORITHMS
+from vbt_core.learn.source import observation_spec
+
+from .sources import TINY_IMAGES, TableSource
+
+TAU = 0.3  # large, so that a few steps move the target visibly
+
+
+def image_source(n: int = 16, seed: int = 0) -> TableSource:
+    """Random frames at the networks' size, with ee_pos beside them."""
+    rng = np.random.default_rng(seed)
+    size = TINY_IMAGES.image_size
+
+    def obs():
+        return {"wrist": rng.integers(0, 256, (n, 4, size, size, 3), np.uint8),
+                "ee_pos": rng.uniform(0.2, 0.6, (n, 4, 3)).astype(np.float32)}
+
+    actions = np.concatenate([rng.uniform(-0.05, 0.05, (n, 3)), rng.integers(0, 2, (n, 2))], 1)
+    return TableSource(obs(), actions.astype(np.float32), rng.uniform(-1, 1, n).astype(np.float32),
+                       np.ones(n, np.float32), obs())
+
+
+def setup(algo: str):
+    config = TrainConfig(algo=algo, batch_size=8, tau=TAU, net=TINY_IMAGES, augment=AugmentConfig.off())
+    source = image_source()
+    return config.learning_part(), source, create_agent(config, observation_spec(source.batch(np.arange(1))["observations"]))
+
+
+def perturbed(params: dict, seed: int) -> dict:
+    leaves, tree = jax.tree.flatten(params)
+    keys = jax.random.split(jax.random.key(seed), len(leaves))
+    return jax.tree.unflatten(tree, [x + 0.5 * jax.random.normal(k, x.shape) for x, k in zip(leaves, keys)])
+
+
+@pytest.mark.parametrize("algo", ["iql", "awac"])
+def test_the_target_network_is_the_polyak_average_of_encoder_and_critic(algo):
+    config, source, agent = setup(algo)
+    assert set(agent.target) == {"encoder", "critic"}
+    update, rng = ALGORITHMS[algo].update, np.random.default_rng(0)
+    expected = target_part(agent.params)
+    for _ in range(3):
+        agent, _ = update(agent, source.sample(8, rng), config)
+        expected = jax.tree.map(lambda p, t: TAU * p + (1 - TAU) * t, target_part(agent.params), expected)
+    for got, want in zip(jax.tree.leaves(agent.target), jax.tree.leaves(expected)):
+        assert np.allclose(got, want, rtol=1e-5, atol=1e-6)
+    online, target = jax.tree.leaves(agent.params["encoder"]), jax.tree.leaves(agent.target["encoder"])
+    assert not all(np.allclose(a, b) for a, b in zip(online, target)), "the target encoder lags the online one"
+
+
+def test_bc_has_no_target_network():
+    _, _, agent = setup("bc")
+    assert agent.target is None
+
+
+@pytest.mark.parametrize("algo", ["iql", "awac"])
+def test_targets_read_the_target_encoder_not_the_online_one(algo):
+    config, source, agent = setup(algo)
+    targets = jax.jit(import_module(f"vbt_core.learn.{algo}").targets, static_argnames="config")
+    batch = ALGORITHMS[algo].update.prepare(source.batch(np.arange(8)), config)
+    params, target, key = agent.params, agent.target, jax.random.key(0)
+    want = targets(params, target, batch, key, config)
+    moved_online = {**params, "encoder": perturbed(params["encoder"], 1)}
+    for got, expected in zip(jax.tree.leaves(targets(moved_online, target, batch, key, config)),
+                             jax.tree.leaves(want)):
+        assert np.array_equal(got, expected)
+    moved_target = {**target, "encoder": perturbed(target["encoder"], 1)}
+    for got, expected in zip(jax.tree.leaves(targets(params, moved_target, batch, key, config)),
+                             jax.tree.leaves(want)):
+        assert not np.allclose(got, expected)
