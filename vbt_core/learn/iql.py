@@ -7,8 +7,9 @@
 
 Only dataset actions are ever evaluated. The three losses are summed and stepped together
 from the same parameters (the authors' code steps V, then Q and pi with the new V: one step
-of lag, same fixed point). The online encoder is trained by the Q and V losses; pi reads
-its features through stop_gradient. `targets` reads only the target encoder.
+of lag, same fixed point). The online encoder is trained by Q's TD loss alone; V and pi
+read its features through stop_gradient (README.md says why). `targets` reads only the
+target encoder.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ def loss(params, target, batch, key, config):
     fixed = jax.lax.stop_gradient(features)
     actions = batch["actions"]
 
-    v_loss, v_info, v = value_loss(nets, params["value"], features, target_q, config.expectile)
+    v_loss, v_info, v = value_loss(nets, params["value"], fixed, target_q, config.expectile)
     q_loss, q_info = critic_loss(nets, params["critic"], features, actions, td_target)
 
     advantages = target_q - v  # advantage_weights stops the gradient

@@ -2,9 +2,10 @@
 
 The paper parameterises pi, Q and V "by the same neural architecture": image encoder, features
 concatenated with ee_pos and gripper_closed (and the action, for Q), then an MLP. Here the
-encoder is also shared, DrQ-style: it is trained by the critic losses (by the likelihood in
-BC), and the policy reads it through stop_gradient. One encoder pass per batch instead of one
-per network is what makes image IQL train at >= 20 steps/s on a 2-core CPU (bench/train.py).
+encoder is also shared, DrQ-style: it is trained by Q's TD loss (by the likelihood in BC),
+the policy and V read it through stop_gradient, and the targets read its Polyak average
+(agent.py). One encoder pass per batch instead of one per network is what makes image IQL
+train at ~20 steps/s on a 2-core CPU (bench/train.py).
 """
 
 from __future__ import annotations

@@ -1,5 +1,6 @@
-"""The target network: the encoder and the critic Polyak-averaged together, and the only
-encoder that the targets read (issue 12, item 1.2)."""
+"""The target network: the encoder and the critic Polyak-averaged together, the only
+encoder that the targets read; and the one loss that trains the online encoder (issue 12,
+item 1.2)."""
 
 from importlib import import_module
 
@@ -7,9 +8,11 @@ import jax
 import numpy as np
 import pytest
 
-from vbt_core.learn import AugmentConfig, TrainConfig
+from vbt_core.learn import AugmentConfig, TrainConfig, iql
 from vbt_core.learn.agent import create_agent, target_part
 from vbt_core.learn.algorithms import ALGORITHMS
+from vbt_core.learn.losses import critic_loss
+from vbt_core.learn.networks import Networks
 from vbt_core.learn.source import observation_spec
 
 from .sources import TINY_IMAGES, TableSource
@@ -78,3 +81,19 @@ def test_targets_read_the_target_encoder_not_the_online_one(algo):
     for got, expected in zip(jax.tree.leaves(targets(params, moved_target, batch, key, config)),
                              jax.tree.leaves(want)):
         assert not np.allclose(got, expected)
+
+
+def test_only_qs_td_loss_trains_iqls_encoder():
+    """V and pi read the online encoder through stop_gradient (learn/README.md says why)."""
+    config, source, agent = setup("iql")
+    batch = ALGORITHMS["iql"].update.prepare(source.batch(np.arange(8)), config)
+    params, target, key, nets = agent.params, agent.target, jax.random.key(0), Networks.of(config.network)
+    _, td_target = iql.targets(params, target, batch, key, config)
+
+    def q_loss(encoder):
+        features = nets.encoder.apply(encoder, batch["observations"])
+        return critic_loss(nets, params["critic"], features, batch["actions"], td_target)[0]
+
+    grads = jax.jit(jax.grad(iql.loss, has_aux=True), static_argnames="config")(params, target, batch, key, config)[0]
+    for got, want in zip(jax.tree.leaves(grads["encoder"]), jax.tree.leaves(jax.jit(jax.grad(q_loss))(params["encoder"]))):
+        assert np.allclose(got, want, rtol=1e-4, atol=1e-6)
