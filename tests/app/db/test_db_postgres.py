@@ -36,9 +36,9 @@ def test_postgres_round_trip(pg_sessions):
     assert current_revision(URL) == head_revision()
     with pg_sessions.kw["bind"].connect() as connection:
         assert compare_metadata(MigrationContext.configure(connection), Base.metadata) == []
-    ids = [record_synthetic(pg_sessions, "vbt", 6, seed, success=seed % 2 == 0) for seed in range(4)]
+    ids = [record_synthetic(pg_sessions, "coverage", 6, seed, success=seed % 2 == 0) for seed in range(4)]
     with pg_sessions.begin() as session:
-        create_dataset(session, "pg", {"vbt": 1.0}, 24, holdout=0.25, seed=0)
+        create_dataset(session, "pg", {"coverage": 1.0}, 24, holdout=0.25, seed=0)
     with pg_sessions() as session:
         data = load_dataset(session, "pg")
         batch = data.sample(4, np.random.default_rng(0))

@@ -1,8 +1,9 @@
 """A small real store to export: scripted VBT episodes (terminated, with key events) and Play
 episodes (most run into the step limit: truncated), 32x32 cameras, every episode voted on by
-three labelers, and dataset "d" labelled by their majority, with a held-out split. One VBT
-episode the simulator calls a success is voted a failure, so rewards that followed the
-simulator instead of the dataset's label source would show."""
+three labelers, and dataset "d" labelled by their majority, with a held-out split. One Play
+episode is voted the opposite of what the simulator says (a VBT episode voted a failure would
+leave the dataset: VBT keeps successes only), so rewards that followed the simulator instead
+of the dataset's label source would show."""
 
 from __future__ import annotations
 
@@ -36,9 +37,9 @@ def build_store(data_dir: Path) -> None:
         enqueue(session)
         labelers = [get_or_create_user(session, f"labeler-{i}", "labeler") for i in range(3)]
         episodes = session.execute(select(Episode.id, Episode.protocol, Episode.success).order_by(Episode.id)).all()
-        overturned = next(e.id for e in episodes if e.protocol == "vbt" and e.success)
+        overturned = next(e.id for e in episodes if e.protocol == "play")
         for episode in episodes:
-            verdict = bool(episode.success) and episode.id != overturned
+            verdict = bool(episode.success) != (episode.id == overturned)
             for labeler, vote in zip(labelers, (verdict, verdict, not verdict)):
                 cast_vote(session, episode.id, labeler, vote)
         steps = dict(session.execute(select(Episode.protocol, func.sum(Episode.num_steps)).group_by(Episode.protocol)).all())

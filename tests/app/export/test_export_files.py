@@ -23,7 +23,7 @@ def test_the_store_holds_what_the_checks_need(sessions):
     assert any(e["truncated"][-1] for e in episodes.values()) and any(e["terminal"][-1] for e in episodes.values())
     assert any(e["key_events"] for e in episodes.values())
     # the label source (the labelers' majority) overturns the simulator on one episode
-    assert any(e["success"] and targets[i][0][-1] < 0 for i, e in episodes.items())
+    assert any(bool(e["success"]) != (targets[i][0][-1] > 0) for i, e in episodes.items())
     assert any(targets[i][0][-1] > 0 for i in episodes)
 
 

@@ -19,7 +19,7 @@ EPISODES = 4
 def live_server(request, tmp_path_factory):
     root = tmp_path_factory.mktemp("serve")
     store = fresh_store(request.param, root)
-    server = start_server(root, database_url=next(store))
+    server = start_server(root, "--no-worker", database_url=next(store))  # no worker to migrate after the drop
     yield server
     server.stop()
     next(store, None)  # PostgreSQL: drop the schema again
