@@ -124,12 +124,11 @@ class ArraySpec:
 @dataclass(frozen=True)
 class EnvSpec:
     """The contract of one simulator configuration: what varies with it is the camera size
-    and the step limit; the action's bounds and the reward are fixed."""
+    and the step limit; the action's bounds (MAX_DELTA) and the reward are fixed."""
 
     image_height: int
     image_width: int
     max_steps: int = MAX_STEPS
-    max_delta: float = MAX_DELTA
 
     @classmethod
     def of(cls, sim_config: Mapping[str, Any]) -> "EnvSpec":
@@ -148,11 +147,11 @@ class EnvSpec:
         return asdict(self)
 
     def action_spec(self) -> dict[str, ArraySpec]:
-        move = "metres the tool centre point moves along {} (the env clips to +-max_delta)"
+        move = "metres the tool centre point moves along {} (the env clips to +-MAX_DELTA)"
         return {
-            "dx": ArraySpec((), "float32", -self.max_delta, self.max_delta, move.format("x")),
-            "dy": ArraySpec((), "float32", -self.max_delta, self.max_delta, move.format("y")),
-            "dz": ArraySpec((), "float32", -self.max_delta, self.max_delta, move.format("z")),
+            "dx": ArraySpec((), "float32", -MAX_DELTA, MAX_DELTA, move.format("x")),
+            "dy": ArraySpec((), "float32", -MAX_DELTA, MAX_DELTA, move.format("y")),
+            "dz": ArraySpec((), "float32", -MAX_DELTA, MAX_DELTA, move.format("z")),
             "gripper": ArraySpec((), "int64", 0, 1, "commanded gripper state: 0 open, 1 closed"),
             "terminate": ArraySpec((), "int64", 0, 1, "1 ends the episode at this step"),
         }
@@ -171,8 +170,8 @@ class EnvSpec:
         parsed = parse_action(action)
         for name in ("dx", "dy", "dz"):
             value = getattr(parsed, name)
-            if abs(value) > self.max_delta + 1e-9:
-                raise ValueError(f"action.{name}: expected metres within +-{self.max_delta} (the env "
+            if abs(value) > MAX_DELTA + 1e-9:
+                raise ValueError(f"action.{name}: expected metres within +-{MAX_DELTA} (the env "
                                  f"clips to this; store what it executed), got {value!r}")
         return parsed
 

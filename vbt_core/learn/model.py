@@ -76,9 +76,6 @@ class Model:
         target: the target network (Agent.target: Polyak-averaged encoder and critic); q()
         reads it where the algorithm's advantage does (IQL), so the Q shown is the Q that
         steered the policy. v() reads the online parameters, as the advantage does."""
-        if env is not None and env.max_delta != MAX_DELTA:
-            raise ValueError(f"env.max_delta: the model scales actions by the contract's {MAX_DELTA}, "
-                             f"its data were recorded with {env.max_delta}")
         self.config, self.params, self.step, self.env = config, params, step, env
         self._static = config.learning_part()  # runs of different lengths share compiled code
         steering = ALGORITHMS[config.algo].advantage_critic == "target" and target is not None
