@@ -297,6 +297,8 @@ class Stat(BaseModel):
 class KeyStepValues(BaseModel):
     q: Stat
     v: Stat
+    gap: Stat = Field(description="Q - V per episode: below zero where the critic calls the action worse "
+                                  "than the policy's average from that state")
 
 
 class KeyStepSummary(BaseModel):

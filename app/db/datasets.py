@@ -13,7 +13,7 @@ from collections.abc import Callable, Mapping, Sequence
 from sqlalchemy import select
 from sqlalchemy.orm import InstrumentedAttribute, Session
 
-from app.db.models import SPLITS, Dataset, DatasetEpisode, Episode
+from app.db.models import SPLITS, Dataset, DatasetEpisode, Episode, User
 from app.db.queries import next_dataset_version
 from app.db.votes import majority_labels
 from vbt_core.data.mixing import EpisodeSummary, plan_dataset
@@ -48,12 +48,16 @@ def episode_labels(session: Session, episode_ids: Sequence[int], source: str) ->
     return LABELERS[source](session, episode_ids)
 
 
-def usable_summaries(session: Session, protocols: Sequence[str], label_source: str) -> list[EpisodeSummary]:
-    """Complete episodes of `protocols` that have a label under `label_source`; of the
-    SUCCESSES_ONLY protocols, only conforming ones labelled success."""
-    rows = session.execute(select(Episode.id, Episode.protocol, Episode.num_steps, Episode.conforms)
-                           .where(Episode.protocol.in_(list(protocols)),
-                                  Episode.status.in_(USABLE_STATUSES), Episode.num_steps > 0)).all()
+def usable_summaries(session: Session, protocols: Sequence[str], label_source: str,
+                     operator: str | None = None) -> list[EpisodeSummary]:
+    """Complete episodes of `protocols` (recorded by `operator`, if named) that have a label
+    under `label_source`; of the SUCCESSES_ONLY protocols, only conforming ones labelled success."""
+    query = (select(Episode.id, Episode.protocol, Episode.num_steps, Episode.conforms)
+             .where(Episode.protocol.in_(list(protocols)), Episode.status.in_(USABLE_STATUSES),
+                    Episode.num_steps > 0))
+    if operator is not None:
+        query = query.join(User, User.id == Episode.operator_id).where(User.name == operator)
+    rows = session.execute(query).all()
     labels = episode_labels(session, [r.id for r in rows], label_source)
     return [EpisodeSummary(r.id, r.protocol, r.num_steps) for r in rows if r.id in labels
             and (r.protocol not in SUCCESSES_ONLY or (labels[r.id] and r.conforms))]
@@ -66,23 +70,25 @@ def failure_count(session: Session, dataset: Dataset) -> int:
 
 
 def create_dataset(session: Session, name: str, mix: Mapping[str, float], steps: int,
-                   holdout: float = 0.0, seed: int = 0, label_source: str = "simulator") -> Dataset:
-    """Draw and add (not commit) the next version of dataset `name`. ValueError naming the
-    field if the request is bad or cannot be met; nothing is added then."""
+                   holdout: float = 0.0, seed: int = 0, label_source: str = "simulator",
+                   operator: str | None = None) -> Dataset:
+    """Draw and add (not commit) the next version of dataset `name`, from `operator`'s
+    episodes only if one is named. ValueError naming the field if the request is bad or
+    cannot be met; nothing is added then."""
     if not NAME_PATTERN.match(name or ""):
         raise ValueError(f"name: expected 1..128 of letters, digits, '_', '.', '-' "
                          f"(starting with a letter or digit), got {name!r}")
     if label_source not in LABELERS:
         raise ValueError(f"label_source: expected one of {', '.join(LABELERS)}, got {label_source!r}")
     try:
-        plan = plan_dataset(usable_summaries(session, list(mix), label_source), dict(mix), steps,
+        plan = plan_dataset(usable_summaries(session, list(mix), label_source, operator), dict(mix), steps,
                             holdout, seed)
     except ValueError as error:  # say what "usable" means here for a component short of steps
         if not str(error).startswith("mix:"):
             raise
         raise ValueError(f"{error} (usable: complete, with a {label_source} label; of "
                          f"{' and '.join(SUCCESSES_ONLY)}, only conforming successes)") from None
-    spec = {"mix": dict(mix), "steps": steps, "holdout": holdout, "seed": seed,
+    spec = {"mix": dict(mix), "steps": steps, "holdout": holdout, "seed": seed, "operator": operator,
             "train_episodes": len(plan.train), "heldout_episodes": len(plan.heldout),
             "train_steps": plan.train_steps, "heldout_steps": plan.heldout_steps,
             "steps_by_protocol": plan.steps_by_protocol}

@@ -41,11 +41,14 @@ def _claimable(cutoff: datetime):
     return or_(Job.status == "queued", and_(Job.status == "running", Job.heartbeat_at < cutoff))
 
 
-def claim(sessions: sessionmaker[Session], worker: str, timeout_s: float) -> Job | None:
-    """Take the oldest claimable job for `worker`; None when there is none."""
+def claim(sessions: sessionmaker[Session], worker: str, timeout_s: float, job_id: int | None = None) -> Job | None:
+    """Take the oldest claimable job (or job `job_id`, if it is claimable) for `worker`; None
+    when there is none."""
     for _ in range(CLAIM_RETRIES):
         now = utcnow()
         claimable = _claimable(now - timedelta(seconds=timeout_s))
+        if job_id is not None:
+            claimable = and_(claimable, Job.id == job_id)
         oldest = select(Job.id).where(claimable).order_by(Job.id).limit(1).scalar_subquery()
         with sessions.begin() as session:
             claimed = session.scalar(

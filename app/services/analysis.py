@@ -38,7 +38,8 @@ def model_of(checkpoint: Checkpoint) -> Model:
         return _models[key]
 
 
-def _transitions(session: Session, episode_ids: list[int]):
+def transitions_of(session: Session, episode_ids: list[int]):
+    """The episodes' transitions, rewarded by the simulator's success."""
     success = dict(session.execute(select(Episode.id, Episode.success).where(Episode.id.in_(episode_ids))).all())
     return load_transitions(session, episode_ids, {i: bool(s) for i, s in success.items()})
 
@@ -48,7 +49,7 @@ def episode_values(session: Session, checkpoint: Checkpoint, episode_id: int) ->
     episode = session.get(Episode, episode_id)
     if episode is None or episode.status != "complete":
         raise LookupError(f"episode {episode_id}: no such complete episode")
-    q, v = batch_values(model_of(checkpoint), _transitions(session, [episode_id]).episode(episode_id))
+    q, v = batch_values(model_of(checkpoint), transitions_of(session, [episode_id]).episode(episode_id))
     return {"episode_id": episode_id, "checkpoint_id": checkpoint.id, "num_steps": len(q),
             "q": q.tolist(), "v": v.tolist(),
             "key_events": [{"step": e.step, "kind": e.kind} for e in episode.key_events]}
@@ -87,6 +88,17 @@ def key_step_episodes(session: Session, dataset: Dataset) -> dict[int, dict[str,
     return first_key_steps(events)
 
 
+def check_not_trained_on(session: Session, checkpoints: list[Checkpoint], episode_ids: list[int],
+                         what: str) -> None:
+    """TrainingOverlap if any checkpoint trained on any of `episode_ids` (`what` names them)."""
+    for checkpoint in checkpoints:
+        trained = get_dataset(session, checkpoint.dataset, checkpoint.dataset_version)
+        overlap = set(episode_ids) & set(dataset_episode_ids(session, trained.id, "train"))
+        if overlap:
+            raise TrainingOverlap(f"checkpoint {checkpoint.id} was trained on {len(overlap)} of the "
+                                  f"{len(episode_ids)} {what}")
+
+
 def key_step_comparison(session: Session, checkpoints: list[Checkpoint], dataset: str | None = None,
                         version: int | None = None) -> list[dict]:
     """Mean Q and V (with standard errors) at the first missed grasp, recovery and successful
@@ -100,13 +112,8 @@ def key_step_comparison(session: Session, checkpoints: list[Checkpoint], dataset
     found = get_dataset(session, dataset, version)
     key_steps = key_step_episodes(session, found)
     ids = list(key_steps)
-    for checkpoint in checkpoints:
-        trained = get_dataset(session, checkpoint.dataset, checkpoint.dataset_version)
-        overlap = set(ids) & set(dataset_episode_ids(session, trained.id, "train"))
-        if overlap:
-            raise TrainingOverlap(f"checkpoint {checkpoint.id} was trained on {len(overlap)} of the "
-                                  f"{len(ids)} key-step episodes of {found.name} v{found.version}")
-    data = _transitions(session, ids) if ids else None
+    check_not_trained_on(session, checkpoints, ids, f"key-step episodes of {found.name} v{found.version}")
+    data = transitions_of(session, ids) if ids else None
     summaries = []
     for checkpoint in checkpoints:
         values = {i: batch_values(model_of(checkpoint), data.episode(i)) for i in ids}
@@ -115,16 +122,21 @@ def key_step_comparison(session: Session, checkpoints: list[Checkpoint], dataset
     return summaries
 
 
-def q_histograms(session: Session, checkpoint: Checkpoint, bins: int = 30) -> dict:
-    """Q over the checkpoint's training transitions and its dataset's held-out ones (at most
-    HISTOGRAM_MAX_EPISODES of each), on shared bin edges."""
+def split_q_values(session: Session, checkpoint: Checkpoint) -> dict[str, np.ndarray]:
+    """Q over the checkpoint's training transitions and over its dataset's held-out ones (at
+    most HISTOGRAM_MAX_EPISODES of each)."""
     found = get_dataset(session, checkpoint.dataset, checkpoint.dataset_version)
     model, q = model_of(checkpoint), {}
     for split in ("train", "heldout"):
         ids = dataset_episode_ids(session, found.id, split)[:HISTOGRAM_MAX_EPISODES]
         if ids:
-            data = _transitions(session, ids)
+            data = transitions_of(session, ids)
             q[split] = batch_values(model, data.batch(np.arange(len(data))))[0]
         else:
             q[split] = np.zeros(0)
-    return {"checkpoint_id": checkpoint.id, **histograms(q, bins)}
+    return q
+
+
+def q_histograms(session: Session, checkpoint: Checkpoint, bins: int = 30) -> dict:
+    """split_q_values on shared bin edges."""
+    return {"checkpoint_id": checkpoint.id, **histograms(split_q_values(session, checkpoint), bins)}

@@ -1,6 +1,6 @@
-"""Blinded A/B evaluation: episode i of job J runs the policy `assignment[i]` (uniform over
-the named checkpoints, drawn from the job's seed, so a job claimed again makes the same
-choices) in ShirtGraspEnv on scene seed `base_seed + i`, under the simulator config of that
+"""Blinded A/B evaluation: episode i of job J runs the policy `assignment[i]` (a seeded
+shuffle of equal shares of the named checkpoints, so every policy gets as many rollouts, to
+within one, and a job claimed again makes the same choices) in ShirtGraspEnv on scene seed `base_seed + i`, under the simulator config of that
 policy's own training data (camera size above all). Each rollout goes through the one
 episode loop under the `evaluation` protocol, is stored as an episode of the user
 "evaluator" and queued for labeling with kind "evaluation"; which policy ran lives only in
@@ -27,8 +27,9 @@ EVALUATOR = "evaluator"
 
 
 def assignment(seed: int, num_policies: int, episodes: int) -> np.ndarray:
-    """Which policy (index into the job's checkpoints) runs each episode: uniform, seeded."""
-    return np.random.default_rng(seed).integers(num_policies, size=episodes)
+    """Which policy (index into the job's checkpoints) runs each episode: blocked
+    randomisation, equal counts in a seeded random order."""
+    return np.random.default_rng(seed).permutation(np.arange(episodes) % num_policies)
 
 
 def sim_config_of(session: Session, checkpoint: Checkpoint) -> SimConfig:
@@ -39,9 +40,12 @@ def sim_config_of(session: Session, checkpoint: Checkpoint) -> SimConfig:
 
 
 def run_evaluation(sessions: sessionmaker[Session], job_id: int, params: dict,
-                   on_progress: Callable[[float], None], check: Callable[[], None]) -> None:
+                   on_progress: Callable[[float], None], check: Callable[[], None],
+                   shard: tuple[int, int] = (0, 1)) -> None:
     """Play and store the job's rollouts not stored yet (a job claimed again resumes);
-    `check` raises when the job is no longer this worker's."""
+    `check` raises when the job is no longer this worker's. With `shard` (k, n), only the
+    rollouts whose index is k modulo n: n processes share one job, and since scene and
+    policy depend on the index alone, the result is the same as one process's."""
     ids, episodes = [int(i) for i in params["checkpoint_ids"]], int(params["episodes"])
     picks = assignment(int(params["seed"]), len(ids), episodes)
     with sessions() as session:
@@ -53,7 +57,7 @@ def run_evaluation(sessions: sessionmaker[Session], job_id: int, params: dict,
     envs = {config: ShirtGraspEnv(config) for config in set(configs.values())}  # one per simulator config
     runners = {i: EpisodeRunner(envs[configs[i]], sink=recorder) for i in ids}
     try:
-        for index in range(episodes):
+        for index in range(shard[0], episodes, shard[1]):
             if index in done:
                 continue
             check()

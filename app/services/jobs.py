@@ -33,8 +33,8 @@ def evaluate_params(session: Session, values: dict[str, Any]) -> dict:
     missing = [i for i in ids if i not in found]
     if missing:
         raise ValueError(f"checkpoint_ids: no checkpoints {missing}")
-    return {"seed": secrets.randbits(31), **values, "checkpoint_ids": ids,
-            "base_seed": secrets.randbits(31)}  # fresh scenes, never the training seeds
+    # Fresh scenes, never the training seeds; only a study (services.reproduce) names its own.
+    return {"seed": secrets.randbits(31), "base_seed": secrets.randbits(31), **values, "checkpoint_ids": ids}
 
 
 PARAMS: dict[str, Callable[[Session, dict[str, Any]], dict]] = {"train": train_params, "evaluate": evaluate_params}

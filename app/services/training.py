@@ -10,6 +10,8 @@ see a resume."""
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -46,8 +48,14 @@ def check_trainable(session: Session, dataset: Dataset, config: TrainConfig) -> 
 
 
 def run_dir(data_dir: Path, dataset: str, version: int, config: TrainConfig) -> Path:
-    """Where a run's checkpoints and metrics live; the same arguments name the same run."""
-    return Path(data_dir) / "runs" / f"{dataset}-v{version}-{config.algo}-{config.preset}-s{config.seed}"
+    """Where a run's checkpoints and metrics live; the same arguments name the same run. A
+    config whose learning part is not the defaults (another beta, say) gets a digest of it in
+    the name, so it never resumes a different run's checkpoints."""
+    name = f"{dataset}-v{version}-{config.algo}-{config.preset}-s{config.seed}"
+    learning = config.learning_part()
+    if learning != TrainConfig(algo=config.algo, preset=config.preset, seed=config.seed).learning_part():
+        name += "-" + hashlib.sha1(json.dumps(learning.to_dict(), sort_keys=True).encode()).hexdigest()[:8]
+    return Path(data_dir) / "runs" / name
 
 
 def train_on_dataset(sessions: sessionmaker[Session], data_dir: Path, dataset: str, config: TrainConfig,

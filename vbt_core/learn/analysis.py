@@ -60,17 +60,18 @@ def first_key_steps(events: Iterable[tuple[int, int, str]]) -> dict[int, dict[st
 
 def key_step_values(values: Mapping[int, tuple[np.ndarray, np.ndarray]],
                     key_steps: Mapping[int, Mapping[str, int]]) -> dict:
-    """Per key kind, mean_se of Q and of V at each episode's key step (`key_steps` as
-    first_key_steps gives them, so n is the number of episodes), given each episode's (Q, V)
-    per step."""
-    at: dict[str, dict[str, list[float]]] = {k: {"q": [], "v": []} for k in KEY_KINDS}
+    """Per key kind, mean_se of Q, of V and of Q - V at each episode's key step (`key_steps`
+    as first_key_steps gives them, so n is the number of episodes), given each episode's
+    (Q, V) per step."""
+    at: dict[str, dict[str, list[float]]] = {k: {"q": [], "v": [], "gap": []} for k in KEY_KINDS}
     for episode, steps in key_steps.items():
         q, v = values[episode]
         for kind, step in steps.items():
             t = min(step, len(q) - 1)  # an event may sit on the observation after the last action
             at[kind]["q"].append(float(q[t]))
             at[kind]["v"].append(float(v[t]))
-    return {k: {"q": mean_se(at[k]["q"]), "v": mean_se(at[k]["v"])} for k in KEY_KINDS}
+            at[kind]["gap"].append(float(q[t] - v[t]))
+    return {k: {part: mean_se(at[k][part]) for part in ("q", "v", "gap")} for k in KEY_KINDS}
 
 
 def histograms(values: Mapping[str, np.ndarray], bins: int) -> dict:

@@ -105,9 +105,11 @@ def test_a_failing_job_records_its_error(sessions, tmp_path):
         assert stored.status == "failed" and "dataset 'nope'" in stored.error and stored.finished_at
 
 
-def test_ab_assignment_is_uniform_and_seeded():
+def test_ab_assignment_is_balanced_shuffled_and_seeded():
+    picks = assignment(seed=7, num_policies=3, episodes=3001)
+    counts = sorted(int((picks == k).sum()) for k in range(3))
+    assert counts == [1000, 1000, 1001], counts
+    assert 900 < int((picks[:1500] == 0).sum()) + int((picks[1501:] == 1).sum()) < 1100  # not in blocks
     picks = assignment(seed=7, num_policies=3, episodes=3000)
-    counts = [int((picks == k).sum()) for k in range(3)]
-    assert all(abs(c - 1000) < 4 * (3000 * (1 / 3) * (2 / 3)) ** 0.5 for c in counts), counts
     assert (assignment(7, 3, 3000) == picks).all()  # a re-claimed job makes the same choices
     assert not (assignment(8, 3, 3000) == picks).all()

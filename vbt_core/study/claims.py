@@ -1,0 +1,90 @@
+"""The paper's claims, each read off the study's measured numbers as holds / does not hold.
+
+A difference of two success rates holds when it is in the paper's direction by more than two
+standard errors of the difference (each rate's binomial s.e. from (k + 1) / (n + 2), so that
+0 of 20 is not certainty); a value gap holds when the mean Q - V is below zero by more than
+two standard errors over the held-out episodes. The rule is fixed here, before any number
+is seen, and the line says how far each figure is from it."""
+
+from __future__ import annotations
+
+import math
+
+from vbt_core.study.plan import LABELS
+
+Z = 2.0  # standard errors a difference must clear
+
+
+def model_name(key: str) -> str:
+    kind, algo = key.split("/")
+    return f"{LABELS[kind]} {algo.upper()}"
+
+
+def _smoothed_se(successes: int, n: int) -> float:
+    p = (successes + 1) / (n + 2)
+    return math.sqrt(p * (1 - p) / max(n, 1))
+
+
+def rate_claim(table: dict[str, dict], better: str, worse: str, paper: str) -> dict:
+    """`better` beats `worse` in the A/B (keys "dataset/algo" of `table`)."""
+    a, b = table[better], table[worse]
+    diff = a["rate"] - b["rate"]
+    se = math.hypot(_smoothed_se(a["successes"], a["rollouts"]), _smoothed_se(b["successes"], b["rollouts"]))
+    holds = diff > Z * se
+    return {"claim": f"{model_name(better)} succeeds more often than {model_name(worse)}", "paper": paper,
+            "holds": holds,
+            "measured": f"{a['rate']:.0%} of {a['rollouts']} against {b['rate']:.0%} of {b['rollouts']}: "
+                        f"{diff * 100:+.0f} points, {diff / se:+.1f} s.e. (holds past {Z:g})"}
+
+
+def best_claim(table: dict[str, dict], best: str, paper: str) -> dict:
+    ranked = sorted(table, key=lambda k: table[k]["rate"], reverse=True)
+    runner_up = next(k for k in ranked if k != best)
+    return {"claim": f"{model_name(best)} is the best of all models", "paper": paper,
+            "holds": ranked[0] == best and table[best]["rate"] > table[runner_up]["rate"],
+            "measured": f"{model_name(best)} {table[best]['rate']:.0%}; the best other, "
+                        f"{model_name(runner_up)}, {table[runner_up]['rate']:.0%}"}
+
+
+def gap_claim(key_steps: dict[str, dict], model: str, kind: str, paper: str) -> dict:
+    """Mean Q - V at key step `kind` is below zero beyond Z standard errors."""
+    gap = key_steps[model][kind]["gap"]
+    label = kind.replace("_", " ")
+    if gap["mean"] is None or gap["se"] is None:
+        return {"claim": f"{model_name(model)}: Q below V at the {label}", "paper": paper, "holds": False,
+                "measured": f"too few held-out episodes ({gap['n']})"}
+    se = max(gap["se"], 1e-12)
+    return {"claim": f"{model_name(model)}: Q well below V at the {label}", "paper": paper,
+            "holds": gap["mean"] < -Z * se,
+            "measured": f"Q - V = {gap['mean']:+.3f} +- {gap['se']:.3f} over {gap['n']} episodes "
+                        f"({gap['mean'] / se:+.1f} s.e.)"}
+
+
+def overfit_claim(histograms: dict[str, dict], overfits: str, generalises: str, paper: str) -> dict:
+    """The train / held-out Q distributions are further apart (Wasserstein-1) for `overfits`."""
+    a, b = histograms[overfits]["w1"], histograms[generalises]["w1"]
+    return {"claim": f"{model_name(overfits)}'s Q overfits its training data more than "
+                     f"{model_name(generalises)}'s", "paper": paper, "holds": a > b,
+            "measured": f"train/held-out Wasserstein-1 distance of Q {a:.3f} against {b:.3f}"}
+
+
+def paper_claims(results: dict) -> list[dict]:
+    """Every claim the study can check, from `results` (app/services/reproduce.py's shape)."""
+    table = {row["model"]: row for row in results["table"]}
+    claims = [
+        rate_claim(table, "vbt/iql", "success/bc", "Table 1: 79 +- 3% against 66 +- 4% (+13)"),
+        rate_claim(table, "vbt/iql", "success/iql", "Table 1: 79 +- 3% against 69 +- 3% (+10)"),
+        rate_claim(table, "vbt/bc", "success/bc", "Table 1: 73 +- 3% against 66 +- 4%"),
+        best_claim(table, "vbt/iql", "Table 1: VBT IQL 79%, the highest"),
+    ]
+    key_steps = results["key_steps"]["models"]
+    for model in ("vbt/iql", "vbt/awac"):
+        claims.append(gap_claim(key_steps, model, "missed_grasp",
+                                "Fig. 5: VBT's Q at the missed grasp substantially lower than V"))
+    for model in ("success/iql", "coverage-success/iql", "play-success/iql"):
+        claims.append(gap_claim(key_steps, model, "recovery_open",
+                                "Fig. 5: the baselines have much lower Q than V at the open gripper"))
+    claims.append(overfit_claim(results["histograms"], "coverage-success/iql", "vbt/iql",
+                                "Fig. 6: Coverage+Success's Q distributions differ between train and "
+                                "held-out; VBT's do not"))
+    return claims

@@ -1,0 +1,76 @@
+"""What `vbt reproduce` runs: the paper's four datasets, equal in training steps, its grid of
+learners on them, and the sizes of each scale.
+
+The paper (Sec. V) compares Success, Coverage+Success, LfP (play)+Success and VBT datasets of
+equal size, the mixtures 50/50 by steps, and trains BC only where every episode ends in
+success (Success, VBT); AWAC and IQL on all four. Every dataset holds out a share of its
+episodes (Fig. 6 reads train against held-out Q); VBT holds out more, because its held-out
+episodes are the key-step set of Figs. 4 and 5 (the paper's had 35)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+# Dataset kind -> mixture by share of steps. Names are store dataset names' suffixes.
+DATASETS: dict[str, dict[str, float]] = {
+    "success": {"success": 1.0},
+    "coverage-success": {"coverage": 0.5, "success": 0.5},
+    "play-success": {"play": 0.5, "success": 0.5},
+    "vbt": {"vbt": 1.0},
+}
+LABELS = {"success": "Success", "coverage-success": "Coverage+Success", "play-success": "Play+Success",
+          "vbt": "VBT"}
+
+# (dataset kind, algorithm): the paper's Table 1.
+GRID: tuple[tuple[str, str], ...] = (
+    ("success", "bc"), ("success", "awac"), ("success", "iql"),
+    ("coverage-success", "awac"), ("coverage-success", "iql"),
+    ("play-success", "awac"), ("play-success", "iql"),
+    ("vbt", "bc"), ("vbt", "awac"), ("vbt", "iql"),
+)
+
+
+@dataclass(frozen=True)
+class Scale:
+    name: str
+    train_steps_per_dataset: int  # steps each dataset trains on (equal across datasets)
+    grad_steps: int  # gradient steps per model
+    seeds: int  # training seeds per model
+    rollouts: int  # A/B rollouts per model, over its seeds together
+    heldout: float = 0.1  # share of each dataset's episodes held out
+    vbt_heldout: float = 0.25  # share of the VBT dataset's held out (the key-step episodes)
+    preset: str = "small"  # network preset (vbt_core.learn.config.PRESETS)
+    image_size: int = 96  # camera side at collection (the network resizes to its own)
+
+    def total_steps(self, kind: str) -> int:
+        """The dataset's size before its hold-out, so that its train split is the same size
+        for every kind."""
+        share = self.vbt_heldout if kind == "vbt" else self.heldout
+        return round(self.train_steps_per_dataset / (1.0 - share))
+
+    def holdout(self, kind: str) -> float:
+        return self.vbt_heldout if kind == "vbt" else self.heldout
+
+    def steps_needed(self) -> dict[str, int]:
+        """Usable steps each protocol must have stored for every dataset to be drawn."""
+        need: dict[str, int] = {}
+        for kind, mix in DATASETS.items():
+            for protocol, share in mix.items():
+                need[protocol] = max(need.get(protocol, 0), round(share * self.total_steps(kind)))
+        return need
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+SCALES: dict[str, Scale] = {
+    # The whole pipeline at toy sizes: what the test suite runs end to end.
+    "smoke": Scale("smoke", train_steps_per_dataset=240, grad_steps=20, seeds=1, rollouts=2,
+                   heldout=0.2, vbt_heldout=0.4),
+    # The issue's `small`: >= 4,000-step datasets, >= 10,000 gradient steps, 2 seeds,
+    # >= 60 rollouts a model; sized to run on 2 CPU cores.
+    "small": Scale("small", train_steps_per_dataset=4000, grad_steps=10_000, seeds=2, rollouts=60),
+    # The paper's sizes (10,000-step datasets, 700,000 gradient steps), for a GPU.
+    "paper": Scale("paper", train_steps_per_dataset=10_000, grad_steps=700_000, seeds=3, rollouts=100,
+                   preset="paper"),
+}

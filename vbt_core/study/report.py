@@ -1,0 +1,75 @@
+"""REPORT.md: the settings, Table 1, the figures and one line per claim, as measured."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from vbt_core.learn.analysis import KEY_KINDS
+from vbt_core.study.claims import model_name
+
+
+def _pct(rate: float | None, se: float | None) -> str:
+    return "-" if rate is None else f"{rate:.0%} +- {(se or 0.0):.0%}"
+
+
+def _mean_se(value: dict) -> str:
+    if value["mean"] is None:
+        return "-"
+    return f"{value['mean']:.3f}" + ("" if value["se"] is None else f" +- {value['se']:.3f}")
+
+
+def write_report(out: Path, results: dict, claims: list[dict], figures: dict[str, str]) -> Path:
+    settings, scale = results["settings"], results["settings"]["scale"]
+    lines = [f"# VBT study in simulation: scale `{scale['name']}`", ""]
+    if scale["name"] != "paper":
+        lines += [f"This is the `{scale['name']}` scale, not the paper's sizes (10,000-step datasets, "
+                  "700,000 gradient steps, a real robot): read its verdicts as this scale's.", ""]
+    lines += ["## Settings", "", "| setting | value |", "|---|---|"]
+    train = settings["train"]
+    rows = [("training steps per dataset", scale["train_steps_per_dataset"]),
+            ("gradient steps per model", scale["grad_steps"]), ("seeds per model", scale["seeds"]),
+            ("A/B rollouts per model (seeds pooled)", scale["rollouts"]),
+            ("held out", f"{scale['heldout']:.0%} of each dataset's episodes, VBT {scale['vbt_heldout']:.0%}"),
+            ("network preset", scale["preset"]), ("batch size", train["batch_size"]),
+            ("beta (advantage multiplier)", train["beta"]), ("IQL expectile", train["expectile"]),
+            ("AWAC weights", train["awac_weights"]), ("gamma", train["gamma"]),
+            ("label source", settings["label_source"]), ("study seed", settings["seed"])]
+    lines += [f"| {name} | {value} |" for name, value in rows]
+    lines += ["", "Datasets (train split / held out, in steps and episodes):", "",
+              "| dataset | version | train steps | train episodes | held-out steps | held-out episodes |",
+              "|---|---|---|---|---|---|"]
+    for kind, d in settings["datasets"].items():
+        lines.append(f"| {d['name']} | {d['version']} | {d['train_steps']} | {d['train_episodes']} | "
+                     f"{d['heldout_steps']} | {d['heldout_episodes']} |")
+    lines += ["", "## The paper's claims, as measured here", ""]
+    lines += [f"- **{'holds' if c['holds'] else 'does not hold'}**: {c['claim']}. Measured: {c['measured']}. "
+              f"Paper: {c['paper']}." for c in claims]
+    lines += ["", "## Table 1: blinded A/B in the simulator", "",
+              "Success as the simulator judges it (the shirt lifted past 80%); seeds pooled, each seed beside.", "",
+              "| model | success | rollouts | per seed |", "|---|---|---|---|"]
+    for row in results["table"]:
+        seeds = ", ".join(f"s{s['seed']}: {s['successes']}/{s['rollouts']}" for s in row["seeds"])
+        lines.append(f"| {model_name(row['model'])} | {_pct(row['rate'], row['se'])} | {row['rollouts']} | {seeds} |")
+    lines += ["", f"![Table 1]({figures['table']})", "",
+              "## Fig. 5: Q and V at the key steps", "",
+              f"Over the same {results['key_steps']['episodes']} held-out VBT episodes for every model "
+              "(each model's Q and V averaged over its seeds first); mean +- s.e.", "",
+              "| model | " + " | ".join(f"{k} Q | {k} V | {k} Q-V" for k in KEY_KINDS) + " |",
+              "|---|" + "---|" * (3 * len(KEY_KINDS))]
+    for model, steps in results["key_steps"]["models"].items():
+        cells = [_mean_se(steps[k][part]) for k in KEY_KINDS for part in ("q", "v", "gap")]
+        lines.append(f"| {model_name(model)} | " + " | ".join(cells) + " |")
+    lines += ["", f"![Fig. 5]({figures['key_steps']})", "",
+              "## Fig. 4: Q and V over one held-out VBT episode", "", f"![Fig. 4]({figures['curves']})", "",
+              "## Fig. 6: Q on train and held-out transitions", "",
+              "| model | train mean Q | held-out mean Q | Wasserstein-1 | KS statistic |", "|---|---|---|---|---|"]
+    for model, h in results["histograms"].items():
+        lines.append(f"| {model_name(model)} | {h['train']['mean']:.3f} | {h['heldout']['mean']:.3f} | "
+                     f"{h['w1']:.3f} | {h['ks']:.3f} |")
+    lines += ["", f"![Fig. 6]({figures['histograms']})", "", "## Time per stage", "",
+              "| stage | seconds |", "|---|---|"]
+    lines += [f"| {stage} | {seconds:.0f} |" for stage, seconds in results["timings"].items()]
+    lines += ["", "The numbers behind every figure are in `results.json` beside this file.", ""]
+    path = out / "REPORT.md"
+    path.write_text("\n".join(lines))
+    return path
