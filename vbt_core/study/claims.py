@@ -1,8 +1,8 @@
 """The paper's claims, each read off the study's measured numbers as holds / does not hold.
 
 A difference of two success rates holds when it is in the paper's direction by more than two
-standard errors of the difference (each rate's binomial s.e. from (k + 1) / (n + 2), so that
-0 of 20 is not certainty); a value gap holds when the mean Q - V is below zero by more than
+standard errors of the difference (the two-proportion z-test's pooled s.e., so that 2 of 2
+against 0 of 2 is not a result); a value gap holds when the mean Q - V is below zero by more than
 two standard errors over the held-out episodes. The rule is fixed here, before any number
 is seen, and the line says how far each figure is from it."""
 
@@ -20,21 +20,22 @@ def model_name(key: str) -> str:
     return f"{LABELS[kind]} {algo.upper()}"
 
 
-def _smoothed_se(successes: int, n: int) -> float:
-    p = (successes + 1) / (n + 2)
-    return math.sqrt(p * (1 - p) / max(n, 1))
+def pooled_se(a: dict, b: dict) -> float:
+    """The standard error of rate(a) - rate(b) if both came from one rate (the null)."""
+    p = (a["successes"] + b["successes"]) / (a["rollouts"] + b["rollouts"])
+    return math.sqrt(p * (1 - p) * (1 / a["rollouts"] + 1 / b["rollouts"]))
 
 
 def rate_claim(table: dict[str, dict], better: str, worse: str, paper: str) -> dict:
     """`better` beats `worse` in the A/B (keys "dataset/algo" of `table`)."""
     a, b = table[better], table[worse]
     diff = a["rate"] - b["rate"]
-    se = math.hypot(_smoothed_se(a["successes"], a["rollouts"]), _smoothed_se(b["successes"], b["rollouts"]))
-    holds = diff > Z * se
+    se = pooled_se(a, b)
+    holds = se > 0 and diff > Z * se
     return {"claim": f"{model_name(better)} succeeds more often than {model_name(worse)}", "paper": paper,
             "holds": holds,
             "measured": f"{a['rate']:.0%} of {a['rollouts']} against {b['rate']:.0%} of {b['rollouts']}: "
-                        f"{diff * 100:+.0f} points, {diff / se:+.1f} s.e. (holds past {Z:g})"}
+                        f"{diff * 100:+.0f} points, " + (f"{diff / se:+.1f} s.e. (holds past {Z:g})" if se else "no spread")}
 
 
 def best_claim(table: dict[str, dict], best: str, paper: str) -> dict:

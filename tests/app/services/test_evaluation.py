@@ -17,7 +17,8 @@ from tests.app.worker.seed import TINY_NET
 from vbt_core.sim import ShirtGraspEnv, SimConfig
 
 
-def test_each_policy_runs_under_its_own_datas_simulator(tmp_path):
+def two_policies(tmp_path):
+    """A store with two tiny BC checkpoints, trained on success data at 16x16 and at 24x24."""
     sessions = open_store(f"sqlite:///{tmp_path / 'vbt.db'}")
     checkpoints = {}
     for size, seeds in ((16, range(0, 2)), (24, range(2, 4))):
@@ -28,6 +29,11 @@ def test_each_policy_runs_under_its_own_datas_simulator(tmp_path):
             create_dataset(session, f"s{size}", {"success": 1.0}, steps=20, seed=0)
         config = train_config({"algo": "bc", "steps": 2, "batch_size": 4, "net": TINY_NET})
         checkpoints[size] = train_on_dataset(sessions, tmp_path, f"s{size}", config).id
+    return sessions, checkpoints
+
+
+def test_each_policy_runs_under_its_own_datas_simulator(tmp_path):
+    sessions, checkpoints = two_policies(tmp_path)
     params = {"checkpoint_ids": list(checkpoints.values()), "episodes": 6, "seed": 3, "base_seed": 100}
     with sessions.begin() as session:
         job_id = create_job(session, "evaluate", params).id
@@ -41,3 +47,26 @@ def test_each_policy_runs_under_its_own_datas_simulator(tmp_path):
         assert {config["image_height"] for c, config in ran if c == checkpoint} == {size}
     assert [(r["checkpoint_id"], r["dataset"], r["episodes"]) for r in results] == \
         [(c, f"s{size}", sum(1 for c2, _ in ran if c2 == c)) for size, c in checkpoints.items()]
+
+
+def test_shards_of_a_job_store_what_one_process_stores(tmp_path):
+    """Scene and policy depend on the rollout's index alone, so shards (k, n) run by n
+    processes make the same rollouts as one process, each index once."""
+    sessions, checkpoints = two_policies(tmp_path)
+    params = {"checkpoint_ids": list(checkpoints.values()), "episodes": 5, "seed": 4, "base_seed": 200}
+    with sessions.begin() as session:
+        whole, sharded = create_job(session, "evaluate", params).id, create_job(session, "evaluate", params).id
+    run_evaluation(sessions, whole, params, on_progress=lambda share: None, check=lambda: None)
+    for shard in ((1, 2), (0, 2)):
+        run_evaluation(sessions, sharded, params, on_progress=lambda share: None, check=lambda: None, shard=shard)
+
+    def rollouts(job_id):
+        with sessions() as session:
+            return session.execute(select(EvaluationEpisode.index, EvaluationEpisode.checkpoint_id,
+                                          EvaluationEpisode.seed, Episode.num_steps, Episode.success)
+                                   .join(Episode, Episode.id == EvaluationEpisode.episode_id)
+                                   .where(EvaluationEpisode.job_id == job_id)
+                                   .order_by(EvaluationEpisode.index)).all()
+
+    assert [r.index for r in rollouts(sharded)] == list(range(5))
+    assert rollouts(sharded) == rollouts(whole)

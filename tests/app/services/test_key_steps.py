@@ -85,6 +85,8 @@ def test_compared_checkpoints_share_one_episode_set_the_first_ones_by_default(st
                 assert summary["key_steps"][kind][head] == {
                     "mean": pytest.approx(np.mean(at), rel=1e-5),
                     "se": pytest.approx(np.std(at, ddof=1) / np.sqrt(2), rel=1e-4), "n": 2}, (kind, head)
+            gaps = [values[e][0][steps[kind]] - values[e][1][steps[kind]] for e, steps in first.items()]
+            assert summary["key_steps"][kind]["gap"]["mean"] == pytest.approx(np.mean(gaps), rel=1e-4, abs=1e-6)
     assert [s["checkpoint_id"] for s in summaries] == [c1, c2]
     assert summaries[0]["key_steps"] != summaries[1]["key_steps"], "each checkpoint's own values"
 

@@ -52,6 +52,13 @@ def test_claims_oldest_first_and_nothing_when_empty(sessions):
     assert jobs.claim(sessions, "w", 30) is None
 
 
+def test_a_named_job_is_claimed_only_while_it_is_claimable(sessions):
+    first, second = add_jobs(sessions, 2)
+    assert jobs.claim(sessions, "w", 30, job_id=second).id == second  # not the oldest: the one asked for
+    assert jobs.claim(sessions, "v", 30, job_id=second) is None  # held by w's live claim
+    assert jobs.claim(sessions, "v", 30).id == first
+
+
 def test_racing_worker_processes_never_share_a_job(sessions, store_url):
     ids = add_jobs(sessions, 40)
     procs = [subprocess.Popen([sys.executable, "-c", CLAIMER, store_url, f"w{i}"], stdout=subprocess.PIPE, text=True)
