@@ -13,6 +13,7 @@ from pydantic import (AfterValidator, AliasPath, BaseModel, ConfigDict, Field, P
                       model_validator)
 
 from app.db.models import EPISODE_STATUSES, JOB_KINDS, JOB_STATUSES, LABEL_SOURCES, ROLES, SPLITS, Dataset, Job
+from vbt_core.study.plan import SCALES
 
 # The store's enumerations, as OpenAPI enums: their values are listed once, in app.db.models.
 Role = Literal[*ROLES]
@@ -238,7 +239,33 @@ class EvaluateJobIn(BaseModel):
     seed: int | None = Field(None, ge=0, description="draws the assignment and scene seeds; default random")
 
 
-JobIn = Annotated[TrainJobIn | EvaluateJobIn, Field(discriminator="kind")]
+class ReproduceJobIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["reproduce"]
+    scale: Literal[*SCALES] = Field("smoke", description="smoke: minutes; small: about two hours on 2 cores; "
+                                                          "paper: the paper's sizes, for a GPU")
+    seeds: int | None = Field(None, ge=1, le=10, description="training seeds per model; default the scale's")
+    seed: int = Field(0, ge=0, le=1_000_000, description="the study's seed")
+
+
+JobIn = Annotated[TrainJobIn | EvaluateJobIn | ReproduceJobIn, Field(discriminator="kind")]
+
+
+class StudyClaim(BaseModel):
+    claim: str
+    paper: str
+    holds: bool
+    measured: str
+
+
+class StudyOut(BaseModel):
+    job_id: int
+    scale: str
+    seeds: int
+    done: list[str] = Field(description="the stages finished so far, of collect, datasets, train, evaluate, "
+                                        "analyse, report")
+    claims: list[StudyClaim] = Field(description="empty until the report stage is done")
+    files: list[str] = Field(description="what GET /api/jobs/{id}/study/{name} serves: REPORT.md, results.json, figures")
 
 
 class JobOut(BaseModel):
@@ -252,7 +279,8 @@ class JobOut(BaseModel):
     worker: str | None
     attempt: int
     checkpoint_id: int | None = Field(description="the newest checkpoint the job saved")
-    metrics: list[dict] | None = Field(description="train: one record per logged step; null in lists")
+    metrics: list[dict] | None = Field(description="train: one record per logged step; reproduce: one per "
+                                                   "stage reached (stage, share, message); null in lists")
     created_at: UTCDatetime
     started_at: UTCDatetime | None
     heartbeat_at: UTCDatetime | None

@@ -12,6 +12,7 @@ from dataclasses import replace
 from app.services.reproduce import STAGES, Study
 from app.settings import get_settings
 from vbt_core.study import SCALES
+from vbt_core.study.folder import study_folder
 
 
 def _override(item: str) -> tuple[str, object]:
@@ -29,7 +30,7 @@ def reproduce(args: argparse.Namespace) -> int:
     scale = SCALES[args.scale]
     if args.seeds is not None:
         scale = replace(scale, seeds=args.seeds)
-    out = args.out or settings.data_dir / f"study-{scale.name}"
+    out = args.out or study_folder(settings.data_dir, scale.name, args.seeds, args.seed)
 
     def progress(stage: str, share: float, message: str) -> None:
         print(f"[{stage} {share:4.0%}] {message}", flush=True)
@@ -54,7 +55,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--seeds", type=int, default=None, help="training seeds per model (default: the scale's)")
     parser.add_argument("--seed", type=int, default=0, help="the study's seed (datasets, training, A/B)")
     parser.add_argument("--out", default=None, help="folder of the report and its state (default: "
-                                                    "<data dir>/study-<scale>)")
+                                                    "<data dir>/study-<scale>, the research page's too)")
     parser.add_argument("--train", action="append", type=_override, default=[], metavar="FIELD=VALUE",
                         help="a TrainConfig field for every model, e.g. beta=3 (a lever; use its own --out)")
     parser.add_argument("--workers", type=int, default=None,

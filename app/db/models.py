@@ -254,7 +254,7 @@ class VoteEvent(Base):
 # expired) with one guarded UPDATE; `attempt` is bumped by each claim, and every later write
 # of the claimant is guarded by (worker, attempt), so a worker that lost its job (cancelled,
 # or re-claimed after a stall) can never overwrite its successor.
-JOB_KINDS = ("train", "analyze", "evaluate")
+JOB_KINDS = ("train", "analyze", "evaluate", "reproduce")
 JOB_STATUSES = ("queued", "running", "done", "failed", "cancelled")
 
 

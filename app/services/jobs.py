@@ -14,6 +14,7 @@ from app.db.jobs import create_job
 from app.db.models import Checkpoint, Job
 from app.db.queries import get_dataset
 from app.services.training import check_trainable, train_config
+from vbt_core.study.plan import SCALES
 
 
 def train_params(session: Session, values: dict[str, Any]) -> dict:
@@ -37,7 +38,16 @@ def evaluate_params(session: Session, values: dict[str, Any]) -> dict:
     return {"seed": secrets.randbits(31), "base_seed": secrets.randbits(31), **values, "checkpoint_ids": ids}
 
 
-PARAMS: dict[str, Callable[[Session, dict[str, Any]], dict]] = {"train": train_params, "evaluate": evaluate_params}
+def reproduce_params(session: Session, values: dict[str, Any]) -> dict:
+    """{"scale", "seeds" (the scale's if not given), "seed"}: what `vbt reproduce` takes."""
+    scale = values.get("scale", "smoke")
+    if scale not in SCALES:
+        raise ValueError(f"scale: expected one of {', '.join(SCALES)}, got {scale!r}")
+    return {"scale": scale, "seeds": values.get("seeds") or SCALES[scale].seeds, "seed": values.get("seed", 0)}
+
+
+PARAMS: dict[str, Callable[[Session, dict[str, Any]], dict]] = {
+    "train": train_params, "evaluate": evaluate_params, "reproduce": reproduce_params}
 
 
 def submit_job(session: Session, kind: str, values: dict[str, Any], user_id: int | None = None) -> Job:

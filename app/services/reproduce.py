@@ -47,6 +47,7 @@ from vbt_core.learn.analysis import batch_values, histograms, key_step_values
 from vbt_core.sim import ShirtGraspEnv, SimConfig
 from vbt_core.study import figures
 from vbt_core.study.claims import paper_claims
+from vbt_core.study.folder import FIGURES
 from vbt_core.study.plan import DATASETS, GRID, Scale
 from vbt_core.study.report import write_report
 
@@ -188,10 +189,10 @@ class Study:
     def report(self) -> None:
         results = json.loads((self.out / "results.json").read_text())
         results["timings"] = {**self.state["timings"]}
-        paths = {"table": figures.success_rates(results["table"], self.out / "table1.png"),
-                 "curves": figures.value_curves(results["curves"], self.out / "fig4_values.png"),
-                 "key_steps": figures.key_step_bars(results["key_steps"], self.out / "fig5_key_steps.png"),
-                 "histograms": figures.q_histograms(results["histograms"], self.out / "fig6_histograms.png")}
+        paths = {"table": figures.success_rates(results["table"], self.out / FIGURES["table"]),
+                 "curves": figures.value_curves(results["curves"], self.out / FIGURES["curves"]),
+                 "key_steps": figures.key_step_bars(results["key_steps"], self.out / FIGURES["key_steps"]),
+                 "histograms": figures.q_histograms(results["histograms"], self.out / FIGURES["histograms"])}
         claims = paper_claims(results)
         results["claims"] = claims
         (self.out / "results.json").write_text(json.dumps(results, indent=1))

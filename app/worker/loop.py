@@ -20,9 +20,10 @@ from app.worker.context import Handler, JobContext, JobLost
 def handlers() -> dict[str, Handler]:
     # Imported here: they pull in JAX and MuJoCo, which `vbt serve` itself never needs.
     from app.worker.evaluate import evaluate_job
+    from app.worker.reproduce import reproduce_job
     from app.worker.train import run_training
 
-    return {"train": run_training, "evaluate": evaluate_job}
+    return {"train": run_training, "evaluate": evaluate_job, "reproduce": reproduce_job}
 
 
 def _orphaned(settings: Settings) -> bool:

@@ -12,6 +12,7 @@ const pct = (p, se) => (p === null ? "n/a" : `${(100 * p).toFixed(1)}% ± ${(100
 const plots = {};
 let watched = null;
 let evaluated = null; // the A/B evaluation whose results are shown: they fill in as labels come
+let studied = null; // the reproduce job whose stages and claims are shown
 let checkpoints = [];
 
 // `series` are labels; `perSeries[i]` adds uPlot options to series i (e.g. its paths).
@@ -30,6 +31,7 @@ async function refreshJobs() {
   const jobs = await api("/jobs");
   $("job-rows").replaceChildren(...jobs.map((job) => {
     const what = job.kind === "train" ? `${job.params.config.algo} on ${job.params.dataset} (${job.params.config.steps} steps)`
+      : job.kind === "reproduce" ? `the paper's study, scale ${job.params.scale}, ${job.params.seeds} seed(s)`
       : `${job.params.episodes} episodes, checkpoints ${job.params.checkpoint_ids.join(", ")}`;
     const tr = row([job.id, job.kind, what, job.status, "", job.error]);
     tr.dataset.job = job.id;
@@ -42,13 +44,14 @@ async function refreshJobs() {
       actions.append(cancel);
     }
     const show = Object.assign(document.createElement("button"), { textContent: job.kind === "train" ? "Losses" : "Results" });
-    show.onclick = () => (job.kind === "train" ? watch(job.id) : showEvaluation(job.id));
+    show.onclick = () => ({ train: watch, evaluate: showEvaluation, reproduce: showStudy })[job.kind](job.id);
     actions.append(show);
     tr.append(actions);
     return tr;
   }));
   if (watched !== null) await showLosses(watched);
   if (evaluated !== null) await showEvaluation(evaluated);
+  if (studied !== null) await showStudy(studied);
   if (jobs.some((j) => j.status === "done")) await refreshCheckpoints();
 }
 
@@ -259,6 +262,48 @@ $("eval-form").addEventListener("submit", async (event) => {
   try {
     await api("/jobs", { method: "POST", body: JSON.stringify({ kind: "evaluate", checkpoint_ids: ids,
       episodes: Number($("eval-episodes").value) }) });
+    await refreshJobs();
+  } catch (error) {
+    $("status").textContent = `Could not start: ${error.message}`;
+  }
+});
+
+// --- the paper's study ---------------------------------------------------------------------
+const FIGURE_FILES = ["table1.png", "fig4_values.png", "fig5_key_steps.png", "fig6_histograms.png"];
+let shownFigures = ""; // which figures are on the page, so a refresh does not fetch them again
+
+async function showStudy(jobId) {
+  studied = jobId;
+  const [job, study] = await Promise.all([api(`/jobs/${jobId}`), api(`/jobs/${jobId}/study`)]);
+  const stages = (job.metrics || []).map((s) => `${s.stage} ${(100 * s.share).toFixed(0)}%: ${s.message}`);
+  $("study-status").textContent = `Study of job ${jobId} (scale ${study.scale}, ${study.seeds} seed(s)), ${job.status}; `
+    + `stages done: ${study.done.join(", ") || "none"}. ${stages.at(-1) || ""}${job.error ? ` Error: ${job.error}` : ""}`;
+  $("study-claims").replaceChildren(...study.claims.map((c) => {
+    const item = document.createElement("li");
+    item.className = c.holds ? "holds" : "fails";
+    item.textContent = `${c.holds ? "holds" : "does not hold"}: ${c.claim}. Measured: ${c.measured}. Paper: ${c.paper}.`;
+    return item;
+  }));
+  const figures = FIGURE_FILES.filter((name) => study.files.includes(name));
+  const key = `${jobId}:${figures.join(",")}`;
+  if (key !== shownFigures) {
+    shownFigures = key;
+    const images = await Promise.all(figures.map(async (name) => {
+      const img = Object.assign(document.createElement("img"), { alt: name });
+      setImage(img, await image(`/api/jobs/${jobId}/study/${name}`));
+      return img;
+    }));
+    $("study-figures").replaceChildren(...images);
+  }
+}
+
+$("study-form").addEventListener("submit", async (event) => {
+  event.preventDefault();
+  const seeds = $("study-seeds").value;
+  try {
+    const job = await api("/jobs", { method: "POST", body: JSON.stringify({ kind: "reproduce",
+      scale: $("study-scale").value, ...(seeds ? { seeds: Number(seeds) } : {}) }) });
+    await showStudy(job.id);
     await refreshJobs();
   } catch (error) {
     $("status").textContent = `Could not start: ${error.message}`;

@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Literal
+
 from fastapi import APIRouter, HTTPException, Query, status
+from fastapi.responses import FileResponse
 
 from app.api.deps import ResearcherUser, SessionDep
-from app.api.schemas import JobIn, JobOut
+from app.api.schemas import JobIn, JobOut, StudyOut
 from app.db import jobs
 from app.db.models import JOB_KINDS, Job
 from app.services.jobs import submit_job
+from app.settings import get_settings
+from vbt_core.study.folder import FILES, read_study, study_folder
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 
@@ -50,3 +56,30 @@ def cancel(job_id: int, session: SessionDep, _: ResearcherUser):
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"job {job_id}: not found")
     session.commit()
     return job
+
+
+def _study(session, job_id: int) -> tuple[Job, Path]:
+    job = session.get(Job, job_id)
+    if job is None or job.kind != "reproduce":
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"job {job_id}: no such reproduce job")
+    params = job.params
+    return job, study_folder(get_settings().data_dir, params["scale"], params["seeds"], params["seed"])
+
+
+@router.get("/{job_id}/study", response_model=StudyOut)
+def study(job_id: int, session: SessionDep, _: ResearcherUser):
+    """A reproduce job's study: the stages done, and the paper's claims once reported."""
+    job, folder = _study(session, job_id)
+    return {"job_id": job.id, "scale": job.params["scale"], "seeds": job.params["seeds"], **read_study(folder)}
+
+
+@router.get("/{job_id}/study/{name}", response_class=FileResponse,
+            responses={200: {"content": {"image/png": {}, "text/markdown": {}, "application/json": {}}}})
+def study_file(job_id: int, name: Literal[*FILES], session: SessionDep, _: ResearcherUser):
+    """One file of the study's folder: REPORT.md, results.json or a figure."""
+    _, folder = _study(session, job_id)
+    path = folder / name
+    if not path.exists():
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"{name}: not written yet")
+    media = {".png": "image/png", ".md": "text/markdown", ".json": "application/json"}[path.suffix]
+    return FileResponse(path, media_type=media)

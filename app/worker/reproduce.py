@@ -1,0 +1,26 @@
+"""The `reproduce` job: `vbt reproduce` run by a worker, in the study folder the command line
+uses for the same settings (so either resumes the other's), its stages as progress."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import replace
+
+from app.services.reproduce import STAGES, Study
+from app.worker.context import JobContext
+from vbt_core.study import SCALES
+from vbt_core.study.folder import study_folder
+
+
+def reproduce_job(ctx: JobContext) -> None:
+    params, settings = ctx.job.params, ctx.settings
+    scale = replace(SCALES[params["scale"]], seeds=params["seeds"])
+    stages: dict[str, dict] = {}
+
+    def on_progress(stage: str, share: float, message: str) -> None:
+        stages[stage] = {"stage": stage, "share": share, "message": message}
+        ctx.report(progress=(STAGES.index(stage) + share) / len(STAGES), metrics=list(stages.values()))
+
+    out = study_folder(settings.data_dir, scale.name, params["seeds"], params["seed"])
+    Study(settings.database_url, settings.data_dir, scale, out, seed=params["seed"],
+          workers=os.cpu_count() or 1, on_progress=on_progress).run()

@@ -1,0 +1,105 @@
+"""The paper's study at `--scale smoke`, end to end the way a researcher takes it: started in a
+shell (`vbt reproduce --until train`), finished from the research page as a worker job that
+resumes where the command stopped, its claims and figures on the page; real scripted
+collection, training, a blinded A/B in the simulator, Figs. 4-6 and REPORT.md. Run again, it
+redoes nothing; a study with more seeds reuses the same dataset draws."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from sqlalchemy import func, select
+
+from app.db.migrate import open_store
+from app.db.models import Checkpoint, Dataset, Episode, EvaluationEpisode, Job
+from tests.conftest import start_server
+from vbt_core.study import GRID, SCALES
+from vbt_core.study.claims import paper_claims
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    live = start_server(tmp_path_factory.mktemp("study"))
+    yield live
+    live.stop()
+
+
+def counts(sessions) -> dict:
+    with sessions() as session:
+        return {table.__name__: session.scalar(select(func.count()).select_from(table))
+                for table in (Episode, Dataset, Checkpoint, EvaluationEpisode)}
+
+
+def test_smoke_study_from_the_shell_and_the_research_page(browser, server):
+    first = server.vbt("reproduce", "--scale", "smoke", "--until", "train")
+    assert first.returncode == 0, first.stderr[-3000:]
+    out = server.data_dir / "study-smoke"
+    state = json.loads((out / "state.json").read_text())
+    assert state["done"] == ["collect", "datasets", "train"]
+    assert list(state["checkpoints"]) == [f"{kind}/{algo}/0" for kind, algo in GRID]
+    sessions = open_store(server.database_url)
+    before = counts(sessions)
+    assert before["Checkpoint"] == len(GRID) and before["EvaluationEpisode"] == 0
+
+    page = browser.new_page()
+    page.goto(server.api + "/research.html")
+    page.fill("#token", server.add_user("rosa", "researcher"))
+    page.click("#login-form button")
+    page.select_option("#study-scale", "smoke")
+    page.click("#study-form button")
+    page.wait_for_selector("#study-claims li", timeout=900_000)  # the worker resumed and reported
+    page.wait_for_function("document.querySelectorAll('#study-figures img').length === 4 && "
+                           "[...document.querySelectorAll('#study-figures img')].every(i => i.naturalWidth > 0)")
+    assert "stages done: collect, datasets, train, evaluate, analyse, report" in page.text_content("#study-status")
+    shown = page.eval_on_selector_all("#study-claims li", "items => items.map(i => i.textContent)")
+    with sessions() as session:
+        job = session.scalar(select(Job).where(Job.kind == "reproduce"))
+        assert (job.status, job.progress) == ("done", 1.0)
+        assert [m["stage"] for m in job.metrics] == ["evaluate", "analyse", "report"], "resumed at evaluate"
+
+    after = counts(sessions)
+    assert (after["Episode"] - after["EvaluationEpisode"], after["Dataset"], after["Checkpoint"]) == \
+        (before["Episode"], before["Dataset"], before["Checkpoint"]), "nothing collected, drawn or trained again"
+    assert after["EvaluationEpisode"] == SCALES["smoke"].rollouts * len(GRID)
+    results = json.loads((out / "results.json").read_text())
+    assert [r["model"] for r in results["table"]] == [f"{kind}/{algo}" for kind, algo in GRID]
+    assert {r["rollouts"] for r in results["table"]} == {SCALES["smoke"].rollouts}
+    with_q = [f"{kind}/{algo}" for kind, algo in GRID if algo != "bc"]
+    assert list(results["key_steps"]["models"]) == with_q and results["key_steps"]["episodes"] >= 1
+    assert list(results["curves"]) == with_q
+    assert results["claims"] == paper_claims(results)  # the verdicts are the rules applied to these numbers
+    assert shown == [f"{'holds' if c['holds'] else 'does not hold'}: {c['claim']}. Measured: {c['measured']}. "
+                     f"Paper: {c['paper']}." for c in results["claims"]]
+    report = (out / "REPORT.md").read_text()
+    verdicts = [line for line in report.splitlines() if line.startswith("- **")]
+    assert len(verdicts) == len(results["claims"])
+    assert all(line.startswith(("- **holds**", "- **does not hold**")) for line in verdicts)
+    assert "scale `smoke`" in report and "not the paper's sizes" in report
+    for name in ("table1.png", "fig4_values.png", "fig5_key_steps.png", "fig6_histograms.png"):
+        assert (out / name).read_bytes()[:8] == PNG and f"]({name})" in report
+
+    again = server.vbt("reproduce", "--scale", "smoke")
+    assert again.returncode == 0 and f"report: {out / 'REPORT.md'}" in again.stdout
+    assert counts(sessions) == after, "a finished study does nothing more"
+    other = server.vbt("reproduce", "--scale", "smoke", "--seeds", "2", "--out", str(out))
+    assert other.returncode != 0 and "holds a study with other settings" in other.stderr
+    two_seeds = server.vbt("reproduce", "--scale", "smoke", "--seeds", "2", "--until", "datasets")
+    assert two_seeds.returncode == 0, two_seeds.stderr[-3000:]
+    assert (server.data_dir / "study-smoke-2seeds" / "state.json").exists()
+    assert counts(sessions)["Dataset"] == after["Dataset"], "a study with more seeds reuses the same draws"
+    sessions.kw["bind"].dispose()
+
+
+def test_study_routes_are_for_researchers_and_reproduce_jobs_only(server):
+    status, _ = server.request("GET", "/api/jobs/999/study", server.add_user("lena", "labeler"))
+    assert status == 403
+    researcher = server.add_user("rex", "researcher")
+    status, body = server.request("POST", "/api/jobs", researcher, {"kind": "reproduce", "scale": "huge"})
+    assert status == 422 and "scale" in json.dumps(body)
+    status, body = server.request("POST", "/api/jobs", researcher, {"kind": "train", "dataset": "nope", "algo": "bc"})
+    assert status == 422
+    status, _ = server.request("GET", "/api/jobs/1/study/secrets.txt", researcher)
+    assert status in (404, 422)
