@@ -30,6 +30,13 @@ def test_upgrade_empty_downgrade_one_step_upgrade_again(db_url):
     assert current_revision(db_url) == head_revision()
     assert table_names(db_url) == TABLES
     downgrade_database(db_url, "-1")
+    assert current_revision(db_url) == "0005"
+    engine = make_engine(db_url)
+    with engine.connect() as connection:  # 0006 let jobs be of kind reproduce; 0005 does not
+        kinds = next(c["sqltext"] for c in inspect(connection).get_check_constraints("jobs") if "kind" in c["name"])
+    engine.dispose()
+    assert "evaluate" in kinds and "reproduce" not in kinds
+    downgrade_database(db_url, "0004")
     assert current_revision(db_url) == "0004"
     assert "conforms" not in {c["name"] for c in inspect(make_engine(db_url)).get_columns("episodes")}
     downgrade_database(db_url, "0003")
