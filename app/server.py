@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import threading
 
 import uvicorn
 from sqlalchemy.orm import Session, sessionmaker
@@ -54,6 +55,33 @@ def stop_worker(worker: subprocess.Popen) -> None:
         worker.kill()
 
 
+class WorkerKeeper:
+    """The worker `vbt serve` started, started again whenever it dies (a crash, the OOM
+    killer): its job goes back to the queue after the heartbeat timeout, and is failed after
+    VBT_WORKER_MAX_ATTEMPTS deaths, so a job that kills every worker cannot loop forever."""
+
+    def __init__(self, settings: Settings, check_s: float = 2.0):
+        self.settings, self.check_s = settings, check_s
+        self.process = start_worker(settings)
+        self.restarts = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._watch, daemon=True)
+        self._thread.start()
+
+    def _watch(self) -> None:
+        while not self._stop.wait(self.check_s):
+            code = self.process.poll()
+            if code is not None and not self._stop.is_set():
+                self.restarts += 1
+                print(f"worker pid {self.process.pid} exited ({code}); starting another", flush=True)
+                self.process = start_worker(self.settings)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join()
+        stop_worker(self.process)
+
+
 def serve(settings: Settings, worker: bool = True) -> None:
     sessions = open_store(settings.database_url)
     with sessions.begin() as session:
@@ -66,8 +94,8 @@ def serve(settings: Settings, worker: bool = True) -> None:
     print(f"  pages and API  {api_url}   (OpenAPI: {api_url}docs)")
     print(f"  cockpit        {cockpit_url}")
     print(f"  database       {settings.database_url}")
-    worker_process = start_worker(settings) if worker else None
-    print(f"  worker         {f'pid {worker_process.pid}' if worker_process else 'none (--no-worker)'}")
+    keeper = WorkerKeeper(settings) if worker else None
+    print(f"  worker         {f'pid {keeper.process.pid} (restarted if it dies)' if keeper else 'none (--no-worker)'}")
     if admin_token:
         print(f"First start: created user 'admin'. Its token (also in {settings.data_dir / ADMIN_TOKEN_FILE}):")
         print(admin_token, flush=True)
@@ -75,5 +103,5 @@ def serve(settings: Settings, worker: bool = True) -> None:
         uvicorn.run(app, host=settings.host, port=settings.api_port, log_level="warning")
     finally:
         cockpit.stop()
-        if worker_process is not None:
-            stop_worker(worker_process)
+        if keeper is not None:
+            keeper.stop()

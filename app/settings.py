@@ -24,6 +24,11 @@ class Settings(BaseSettings):
     worker_heartbeat_s: float = 5.0
     worker_timeout_s: float = 30.0
     worker_poll_s: float = 1.0
+    # A job whose worker died this many times (killed, out of memory) is failed, not retried.
+    worker_max_attempts: int = 3
+    # The job kinds a worker takes, comma-separated (e.g. "train" on a GPU box, "evaluate" on
+    # CPU boxes); empty: all of them.
+    worker_kinds: str = ""
     # Set by `vbt serve` for the worker it starts: the worker stops when serve is gone.
     worker_parent_pid: int | None = None
 

@@ -113,9 +113,19 @@ class DatasetDetail(DatasetOut):
     episodes: list[DatasetEpisodeOut] = Field(description="train first, then held out, each by id")
 
 
+class WorkerOut(BaseModel):
+    tag: str = Field(description="host:pid")
+    kinds: list[str]
+    job_id: int | None = Field(description="the job it runs now")
+    heartbeat_age_s: float
+
+
 class Health(BaseModel):
-    status: Literal["ok"]
+    status: Literal["ok", "degraded"] = Field(description="degraded: jobs are queued that no live worker takes")
     database: str
+    workers: list[WorkerOut] = Field(description="the live workers: heartbeat within VBT_WORKER_TIMEOUT_S")
+    queued: int = Field(description="jobs waiting for a worker")
+    unserved: list[str] = Field(description="kinds of queued jobs that no live worker takes")
 
 
 # Labeling. What a labeler receives (LabelNext, VoteOut) holds nothing about how an episode was

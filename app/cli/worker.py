@@ -1,4 +1,4 @@
-"""`vbt worker [--once]`: run queued jobs (train, evaluate) from the database."""
+"""`vbt worker [--once] [--kinds train,evaluate]`: run queued jobs from the database."""
 
 from __future__ import annotations
 
@@ -9,12 +9,16 @@ from app.settings import get_settings
 
 def run(args: argparse.Namespace) -> int:
     from app.db.migrate import open_store
-    from app.worker.loop import work
+    from app.worker.loop import job_kinds, work
 
     settings = get_settings()
-    overrides = {k: v for k, v in (("worker_heartbeat_s", args.heartbeat), ("worker_timeout_s", args.timeout))
-                 if v is not None}
+    overrides = {k: v for k, v in (("worker_heartbeat_s", args.heartbeat), ("worker_timeout_s", args.timeout),
+                                   ("worker_kinds", args.kinds)) if v is not None}
     settings = settings.model_copy(update=overrides)
+    try:
+        job_kinds(settings)
+    except ValueError as error:
+        raise SystemExit(f"vbt worker: {error}") from None
     try:
         work(open_store(settings.database_url), settings, once=args.once)
     except KeyboardInterrupt:
@@ -23,8 +27,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("worker", help="run queued jobs: training and A/B evaluation")
+    parser = subparsers.add_parser("worker", help="run queued jobs: training, A/B evaluation, the study")
     parser.add_argument("--once", action="store_true", help="exit when the queue is empty")
+    parser.add_argument("--kinds", help="comma-separated job kinds to take, e.g. train on a GPU box "
+                                        "(default all: train, evaluate, reproduce; VBT_WORKER_KINDS)")
     parser.add_argument("--heartbeat", type=float, help="seconds between heartbeats (VBT_WORKER_HEARTBEAT_S)")
     parser.add_argument("--timeout", type=float,
                         help="seconds without a heartbeat before a running job is claimed again "

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 import socket
+from collections.abc import Sequence
 from datetime import datetime, timedelta
 
 from sqlalchemy import and_, func, or_, select, update
@@ -41,16 +42,35 @@ def _claimable(cutoff: datetime):
     return or_(Job.status == "queued", and_(Job.status == "running", Job.heartbeat_at < cutoff))
 
 
-def claim(sessions: sessionmaker[Session], worker: str, timeout_s: float, job_id: int | None = None) -> Job | None:
-    """Take the oldest claimable job (or job `job_id`, if it is claimable) for `worker`; None
-    when there is none."""
+def give_up_abandoned(session: Session, cutoff: datetime, max_attempts: int) -> None:
+    """Fail the running jobs whose worker stopped heartbeating on their last allowed attempt
+    (a job that kills every worker that runs it must not take the queue down with it)."""
+    session.execute(
+        update(Job).where(Job.status == "running", Job.heartbeat_at < cutoff, Job.attempt >= max_attempts)
+        .values(status="failed", finished_at=utcnow(),
+                error=f"abandoned: its worker stopped heartbeating on each of {max_attempts} attempts "
+                      "(killed, or out of memory?); not retried again (VBT_WORKER_MAX_ATTEMPTS)"))
+
+
+def claim(sessions: sessionmaker[Session], worker: str, timeout_s: float, job_id: int | None = None,
+          kinds: Sequence[str] | None = None, max_attempts: int | None = None) -> Job | None:
+    """Take the oldest claimable job (or job `job_id`, if it is claimable; of `kinds`, if
+    given) for `worker`; None when there is none. With `max_attempts`, an abandoned job that
+    has had them all is failed instead. On PostgreSQL the candidate row is locked with SKIP
+    LOCKED, so racing workers each take a different job instead of all trying the oldest."""
     for _ in range(CLAIM_RETRIES):
         now = utcnow()
-        claimable = _claimable(now - timedelta(seconds=timeout_s))
+        cutoff = now - timedelta(seconds=timeout_s)
+        claimable = _claimable(cutoff)
         if job_id is not None:
             claimable = and_(claimable, Job.id == job_id)
-        oldest = select(Job.id).where(claimable).order_by(Job.id).limit(1).scalar_subquery()
+        if kinds is not None:
+            claimable = and_(claimable, Job.kind.in_(list(kinds)))
+        oldest = (select(Job.id).where(claimable).order_by(Job.id).limit(1)
+                  .with_for_update(skip_locked=True).scalar_subquery())
         with sessions.begin() as session:
+            if max_attempts is not None:
+                give_up_abandoned(session, cutoff, max_attempts)
             claimed = session.scalar(
                 update(Job).where(Job.id == oldest, claimable)
                 .values(status="running", worker=worker, attempt=Job.attempt + 1, heartbeat_at=now,

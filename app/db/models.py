@@ -280,6 +280,20 @@ class Job(Base):
     finished_at: Mapped[datetime | None]
 
 
+class Worker(Base):
+    """A live `vbt worker` (migration 0007): what it takes and when it last heartbeat, so that
+    /api/health can say who is working and whether queued jobs have anyone to run them. A
+    worker removes its row when it stops; one killed -9 leaves a row whose heartbeat ages."""
+
+    __tablename__ = "workers"
+
+    tag: Mapped[str] = mapped_column(String(128), primary_key=True)  # "host:pid", as jobs.worker
+    kinds: Mapped[list] = mapped_column(JSON)
+    started_at: Mapped[datetime] = mapped_column(default=utcnow)
+    heartbeat_at: Mapped[datetime] = mapped_column(default=utcnow)
+    job_id: Mapped[int | None] = mapped_column(Integer)  # the job it runs now
+
+
 class Checkpoint(Base):
     """A trained model: the run directory it lives in and the step it was saved at; a train
     job's checkpoint is the one with its job_id."""

@@ -11,10 +11,14 @@ import traceback
 
 from sqlalchemy.orm import Session, sessionmaker
 
+from app.db import workers
 from app.db.jobs import claim, finish, touch, worker_tag
 from app.db.models import Job
 from app.settings import Settings
 from app.worker.context import Handler, JobContext, JobLost
+
+
+RUNNABLE_KINDS = ("train", "evaluate", "reproduce")  # what handlers() runs (JOB_KINDS' "analyze" is unused)
 
 
 def handlers() -> dict[str, Handler]:
@@ -36,6 +40,7 @@ def _beat(ctx: JobContext, stop: threading.Event) -> None:
         if _orphaned(ctx.settings):
             os.kill(os.getpid(), signal.SIGTERM)  # hands the job back, as a normal stop does
             return
+        workers.beat(ctx.sessions, ctx.job.worker, ctx.job.id)
         if not touch(ctx.sessions, ctx.job):
             ctx.lost.set()
             return
@@ -71,21 +76,41 @@ def _exit(*_) -> None:
     raise SystemExit(0)
 
 
+def job_kinds(settings: Settings) -> list[str]:
+    """The kinds this worker takes (settings.worker_kinds); ValueError naming an unknown one."""
+    kinds = [k.strip() for k in settings.worker_kinds.split(",") if k.strip()] or list(RUNNABLE_KINDS)
+    unknown = [k for k in kinds if k not in RUNNABLE_KINDS]
+    if unknown:
+        raise ValueError(f"kinds: {unknown} are not job kinds a worker runs; allowed: {', '.join(RUNNABLE_KINDS)}")
+    return kinds
+
+
 def work(sessions: sessionmaker[Session], settings: Settings, once: bool = False) -> int:
-    """Claim and run jobs until stopped (SIGTERM/SIGINT); with `once`, until the queue is empty.
-    Returns how many jobs this worker ran."""
+    """Claim and run jobs of this worker's kinds until stopped (SIGTERM/SIGINT); with `once`,
+    until none is queued. Returns how many jobs this worker ran."""
     signal.signal(signal.SIGTERM, _exit)
-    tag, table, ran = worker_tag(), None, 0
-    print(f"worker {tag}: waiting for jobs", flush=True)
-    while True:
-        job = claim(sessions, tag, settings.worker_timeout_s)
-        if job is None:
-            if once or _orphaned(settings):
-                return ran
-            time.sleep(settings.worker_poll_s)
-            continue
-        print(f"worker {tag}: job {job.id} ({job.kind}, attempt {job.attempt})", flush=True)
-        table = table or handlers()  # loaded on the first job: an idle worker stays light
-        status = run_job(sessions, settings, job, table)
-        print(f"worker {tag}: job {job.id} {status}", flush=True)
-        ran += 1
+    tag, table, ran, kinds = worker_tag(), None, 0, job_kinds(settings)
+    workers.register(sessions, tag, kinds)
+    print(f"worker {tag}: waiting for jobs ({', '.join(kinds)})", flush=True)
+    last_beat = time.monotonic()
+    try:
+        while True:
+            job = claim(sessions, tag, settings.worker_timeout_s, kinds=kinds, max_attempts=settings.worker_max_attempts)
+            if job is None:
+                if once or _orphaned(settings):
+                    return ran
+                if time.monotonic() - last_beat >= settings.worker_heartbeat_s:
+                    workers.beat(sessions, tag, None)
+                    last_beat = time.monotonic()
+                time.sleep(settings.worker_poll_s)
+                continue
+            print(f"worker {tag}: job {job.id} ({job.kind}, attempt {job.attempt})", flush=True)
+            workers.beat(sessions, tag, job.id)
+            table = table or handlers()  # loaded on the first job: an idle worker stays light
+            status = run_job(sessions, settings, job, table)
+            print(f"worker {tag}: job {job.id} {status}", flush=True)
+            workers.beat(sessions, tag, None)
+            last_beat = time.monotonic()
+            ran += 1
+    finally:
+        workers.deregister(sessions, tag)

@@ -13,7 +13,7 @@ from vbt_core.protocols.runner import StepRecord
 
 def test_health_is_open(live_server):
     status, body = live_server.request("GET", "/api/health")
-    assert status == 200 and body == {"status": "ok", "database": "sqlite"}
+    assert status == 200 and (body["status"], body["database"], body["queued"]) == ("ok", "sqlite", 0)
 
 
 def test_first_start_wrote_the_admin_token_privately(live_server):

@@ -13,7 +13,7 @@ from app.db.models import Base
 
 FIRST = {"users", "episodes", "steps", "frames", "key_events", "datasets", "dataset_episodes"}
 LABELING = FIRST | {"label_requests", "votes", "vote_events"}
-TABLES = LABELING | {"jobs", "checkpoints", "evaluation_episodes"}
+TABLES = LABELING | {"jobs", "checkpoints", "evaluation_episodes", "workers"}
 
 
 def table_names(url: str) -> set[str]:
@@ -30,7 +30,9 @@ def test_upgrade_empty_downgrade_one_step_upgrade_again(db_url):
     assert current_revision(db_url) == head_revision()
     assert table_names(db_url) == TABLES
     downgrade_database(db_url, "-1")
-    assert current_revision(db_url) == "0005"
+    assert current_revision(db_url) == "0006"
+    assert table_names(db_url) == TABLES - {"workers"}
+    downgrade_database(db_url, "0005")
     engine = make_engine(db_url)
     with engine.connect() as connection:  # 0006 let jobs be of kind reproduce; 0005 does not
         kinds = next(c["sqltext"] for c in inspect(connection).get_check_constraints("jobs") if "kind" in c["name"])

@@ -59,6 +59,28 @@ def test_a_named_job_is_claimed_only_while_it_is_claimable(sessions):
     assert jobs.claim(sessions, "v", 30).id == first
 
 
+def test_a_worker_takes_only_its_kinds(sessions):
+    with sessions.begin() as session:
+        train = jobs.create_job(session, "train", {}).id
+        evaluate = jobs.create_job(session, "evaluate", {}).id
+    assert jobs.claim(sessions, "cpu", 30, kinds=["evaluate"]).id == evaluate  # not the older train job
+    assert jobs.claim(sessions, "cpu", 30, kinds=["evaluate"]) is None
+    assert jobs.claim(sessions, "gpu", 30, kinds=["train"]).id == train
+
+
+def test_a_job_whose_workers_keep_dying_is_failed_after_its_attempts(sessions):
+    (job_id,) = add_jobs(sessions, 1)
+    for attempt in (1, 2, 3):
+        job = jobs.claim(sessions, f"w{attempt}", 0.05, max_attempts=3)
+        assert (job.id, job.attempt) == (job_id, attempt)
+        time.sleep(0.1)  # the worker dies: its heartbeat goes stale
+    assert jobs.claim(sessions, "w4", 0.05, max_attempts=3) is None
+    with sessions() as session:
+        failed = session.get(Job, job_id)
+    assert failed.status == "failed" and failed.attempt == 3
+    assert "each of 3 attempts" in failed.error and failed.finished_at is not None
+
+
 def test_racing_worker_processes_never_share_a_job(sessions, store_url):
     ids = add_jobs(sessions, 40)
     procs = [subprocess.Popen([sys.executable, "-c", CLAIMER, store_url, f"w{i}"], stdout=subprocess.PIPE, text=True)

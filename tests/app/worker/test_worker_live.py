@@ -219,3 +219,44 @@ def test_ab_evaluation_is_blinded_and_scored(server):
         assert row["sim_success_rate"] == pytest.approx(np.mean(sim))
         assert row["sim_success_se"] == pytest.approx(np.sqrt(np.mean(sim) * (1 - np.mean(sim)) / n))
     assert any(0 < r["success_rate"] < 1 and r["success_se"] > 0 for r in results), "a split was scored"
+
+
+def health(server) -> dict:
+    status, body = server.request("GET", "/api/health")
+    assert status == 200, body
+    return body
+
+
+def wait_health(server, until, timeout: float = 60) -> dict:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        body = health(server)
+        if until(body):
+            return body
+        time.sleep(0.2)
+    raise AssertionError(f"health never got there: {body}")
+
+
+def test_health_names_the_live_workers_and_queued_kinds_nobody_takes(server):
+    job = post_job(server, {**train_params(5), "seed": 9})
+    assert wait_health(server, lambda h: not h["workers"])["status"] == "degraded"
+    assert health(server)["unserved"] == ["train"] and health(server)["queued"] == 1
+    cpu_box = start_worker(server, "--kinds", "evaluate")
+    try:
+        body = wait_health(server, lambda h: h["workers"])
+        assert [w["kinds"] for w in body["workers"]] == [["evaluate"]] and body["workers"][0]["job_id"] is None
+        assert body["status"] == "degraded" and body["unserved"] == ["train"], "an evaluate-only worker takes no training"
+        time.sleep(1.5)
+        assert server.request("GET", f"/api/jobs/{job['id']}", server.researcher)[1]["status"] == "queued"
+        bad = subprocess.run([sys.executable, "-m", "app.cli", "worker", "--kinds", "train,dance"],
+                             env=server_env(server), capture_output=True, text=True, timeout=60)
+        assert bad.returncode != 0 and "dance" in bad.stderr
+    finally:
+        cpu_box.terminate()
+        cpu_box.wait(timeout=30)
+    assert wait_health(server, lambda h: not h["workers"])["workers"] == [], "a stopped worker removes its row"
+    gpu_box = start_worker(server, "--kinds", "train", "--once")
+    assert gpu_box.wait(timeout=120) == 0
+    assert server.request("GET", f"/api/jobs/{job['id']}", server.researcher)[1]["status"] == "done"
+    assert health(server) | {"workers": []} == {"status": "ok", "database": "sqlite", "workers": [], "queued": 0,
+                                                  "unserved": []}
