@@ -4,14 +4,21 @@ from __future__ import annotations
 
 from typing import Annotated, Callable, Iterator
 
-from fastapi import Depends, HTTPException, Request, status
+from fastapi import Depends, HTTPException, Path, Request, status
+from pydantic import Field
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy.orm import Session
 
 from app.auth import authenticate
+from app.api.schemas import MAX_ID
 from app.db.models import User
 
 bearer = HTTPBearer(auto_error=False)
+
+# Row ids are 32-bit integers in the store: anything larger is refused as invalid (422)
+# rather than sent to the database to overflow.
+DbId = Annotated[int, Path(ge=1, le=MAX_ID, description="a row id")]
+QueryId = Annotated[int, Field(ge=1, le=MAX_ID)]
 
 
 def get_db(request: Request) -> Iterator[Session]:

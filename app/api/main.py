@@ -8,6 +8,7 @@ from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
 from sqlalchemy.orm import Session, sessionmaker
 
+from app.api import errors
 from app.api.routes import checkpoints, datasets, episodes, evaluations, health, jobs, labels, research, users
 
 STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
@@ -15,6 +16,7 @@ STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
 
 def create_app(sessions: sessionmaker[Session], cockpit_url: str = "") -> FastAPI:
     app = FastAPI(title="VBT Studio", version="0.1.0")
+    errors.install(app)
     app.state.sessions = sessions
     app.state.cockpit_url = cockpit_url
     for module in (health, users, episodes, labels, datasets, jobs, checkpoints, evaluations, research):

@@ -15,6 +15,8 @@ from pydantic import (AfterValidator, AliasPath, BaseModel, ConfigDict, Field, P
 from app.db.models import EPISODE_STATUSES, JOB_KINDS, JOB_STATUSES, LABEL_SOURCES, ROLES, SPLITS, Dataset, Job
 from vbt_core.study.plan import SCALES
 
+MAX_ID = 2**31 - 1  # row ids are 32-bit in the store (app/api/deps.py)
+
 # The store's enumerations, as OpenAPI enums: their values are listed once, in app.db.models.
 Role = Literal[*ROLES]
 EpisodeStatus = Literal[*EPISODE_STATUSES]
@@ -111,6 +113,13 @@ class DatasetEpisodeOut(BaseModel):
 class DatasetDetail(DatasetOut):
     """One dataset version in full (`GET /datasets/{name}`)."""
     episodes: list[DatasetEpisodeOut] = Field(description="train first, then held out, each by id")
+
+
+class Error(BaseModel):
+    """Every refusal (app/api/errors.py)."""
+    detail: str = Field(description="which field, and what is allowed")
+    errors: list[dict] | None = Field(None, description="a request that failed validation: per field, its "
+                                                        "location (loc), message (msg) and type")
 
 
 class WorkerOut(BaseModel):
@@ -219,11 +228,12 @@ class Disagreement(BaseModel):
 class NetIn(BaseModel):
     """An explicit network instead of the preset's (small tests, ablations)."""
     model_config = ConfigDict(extra="forbid")
+    # Bounded so that a network too large to train is refused here, not by the worker's memory.
     image_size: int = Field(ge=8, le=512)
-    channels: list[int] = Field(min_length=1)
-    blocks: list[int] | int = 1
-    feature_dim: int = Field(ge=1)
-    hidden_dims: list[int] = Field(min_length=1)
+    channels: list[Annotated[int, Field(ge=1, le=1024)]] = Field(min_length=1, max_length=6)
+    blocks: list[Annotated[int, Field(ge=0, le=8)]] | Annotated[int, Field(ge=0, le=8)] = 1
+    feature_dim: int = Field(ge=1, le=4096)
+    hidden_dims: list[Annotated[int, Field(ge=1, le=8192)]] = Field(min_length=1, max_length=6)
     stem: Literal["conv", "patch"] = "conv"
 
 
@@ -231,11 +241,11 @@ class TrainJobIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
     kind: Literal["train"]
     dataset: str = Field(min_length=1, max_length=128)
-    version: int | None = Field(None, ge=1, description="default: the latest")
+    version: int | None = Field(None, ge=1, le=MAX_ID, description="default: the latest")
     algo: Literal["bc", "awac", "iql"]
     preset: Literal["small", "paper"] = "small"
     steps: int = Field(10_000, ge=1, le=10_000_000)
-    seed: int = Field(0, ge=0)
+    seed: int = Field(0, ge=0, le=2**31 - 1)
     batch_size: int = Field(64, ge=1, le=4096)
     awac_weights: Literal["clipped", "batch"] | None = Field(None, description="AWAC only; default clipped")
     net: NetIn | None = None
@@ -244,9 +254,10 @@ class TrainJobIn(BaseModel):
 class EvaluateJobIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
     kind: Literal["evaluate"]
-    checkpoint_ids: list[int] = Field(min_length=1, max_length=16, description="the policies under test")
+    checkpoint_ids: list[Annotated[int, Field(ge=1, le=MAX_ID)]] = Field(min_length=1, max_length=16,
+                                                                      description="the policies under test")
     episodes: int = Field(ge=1, le=10_000)
-    seed: int | None = Field(None, ge=0, description="draws the assignment and scene seeds; default random")
+    seed: int | None = Field(None, ge=0, le=2**31 - 1, description="draws the assignment; default random")
 
 
 class ReproduceJobIn(BaseModel):

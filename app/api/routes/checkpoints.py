@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, HTTPException, Query, status
 
-from app.api.deps import ResearcherUser, SessionDep
+from app.api.deps import DbId, MAX_ID, QueryId, ResearcherUser, SessionDep
 from app.api.schemas import CheckpointOut, EpisodeValues, KeyStepSummary, QHistograms
 from app.db.jobs import list_checkpoints
 from app.db.models import Checkpoint
@@ -43,30 +43,30 @@ KEY_STEPS_DATASET = "whose held-out vbt episodes; default the (first) checkpoint
 
 @router.get("/key-steps", response_model=list[KeyStepSummary])
 def compared_key_steps(session: SessionDep, _: ResearcherUser,
-                       checkpoint: list[int] = Query(min_length=1, description="checkpoint ids, compared"),
+                       checkpoint: list[QueryId] = Query(min_length=1, max_length=16, description="checkpoint ids, compared"),
                        dataset: str | None = Query(None, description=KEY_STEPS_DATASET),
-                       version: int | None = Query(None, ge=1)):
+                       version: int | None = Query(None, ge=1, le=MAX_ID)):
     checkpoints = [_checkpoint(session, checkpoint_id) for checkpoint_id in checkpoint]
     return _computed(lambda: analysis.key_step_comparison(session, checkpoints, dataset, version))
 
 
 @router.get("/{checkpoint_id}/values", response_model=EpisodeValues)
-def episode_values(checkpoint_id: int, session: SessionDep, _: ResearcherUser,
-                   episode: int = Query(description="episode id")):
+def episode_values(checkpoint_id: DbId, session: SessionDep, _: ResearcherUser,
+                   episode: int = Query(ge=1, le=MAX_ID, description="episode id")):
     checkpoint = _checkpoint(session, checkpoint_id)
     return _computed(lambda: analysis.episode_values(session, checkpoint, episode))
 
 
 @router.get("/{checkpoint_id}/key-steps", response_model=KeyStepSummary)
-def key_steps(checkpoint_id: int, session: SessionDep, _: ResearcherUser,
+def key_steps(checkpoint_id: DbId, session: SessionDep, _: ResearcherUser,
               dataset: str | None = Query(None, description=KEY_STEPS_DATASET),
-              version: int | None = Query(None, ge=1)):
+              version: int | None = Query(None, ge=1, le=MAX_ID)):
     checkpoint = _checkpoint(session, checkpoint_id)
     return _computed(lambda: analysis.key_step_comparison(session, [checkpoint], dataset, version)[0])
 
 
 @router.get("/{checkpoint_id}/q-histogram", response_model=QHistograms)
-def q_histogram(checkpoint_id: int, session: SessionDep, _: ResearcherUser,
+def q_histogram(checkpoint_id: DbId, session: SessionDep, _: ResearcherUser,
                 bins: int = Query(30, ge=2, le=200)):
     checkpoint = _checkpoint(session, checkpoint_id)
     return _computed(lambda: analysis.q_histograms(session, checkpoint, bins))

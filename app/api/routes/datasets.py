@@ -9,7 +9,7 @@ from typing import Literal
 from fastapi import APIRouter, HTTPException, Query, Request, status
 from fastapi.responses import FileResponse
 
-from app.api.deps import ResearcherUser, SessionDep
+from app.api.deps import MAX_ID, ResearcherUser, SessionDep
 from app.api.schemas import DatasetDetail, DatasetOut
 from app.db.datasets import dataset_members
 from app.db.queries import get_dataset, list_datasets
@@ -31,7 +31,7 @@ def datasets(session: SessionDep, _: ResearcherUser):
 
 @router.get("/{name}", response_model=DatasetDetail)
 def dataset(name: str, session: SessionDep, _: ResearcherUser,
-            version: int | None = Query(None, ge=1, description="default: the latest")):
+            version: int | None = Query(None, ge=1, le=MAX_ID, description="default: the latest")):
     try:
         found = get_dataset(session, name, version)
     except LookupError as error:
@@ -44,7 +44,7 @@ def dataset(name: str, session: SessionDep, _: ResearcherUser,
 def export(name: str, request: Request, _: ResearcherUser,
            format_: Literal[*FORMATS] = Query(alias="format", description="; ".join(f"{k}: {v}" for k, v in FORMATS.items())),
            split: Literal[*EXPORT_SPLITS] = Query("all"),
-           version: int | None = Query(None, ge=1, description="default: the latest"),
+           version: int | None = Query(None, ge=1, le=MAX_ID, description="default: the latest"),
            video: bool = Query(False, description="lerobot only: an mp4 per camera instead of PNG images")):
     try:
         path = cached_export(request.app.state.sessions, ExportRequest(name, format_, split, version, video))

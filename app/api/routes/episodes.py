@@ -1,8 +1,10 @@
+from typing import Literal
+
 from fastapi import APIRouter, HTTPException, Query, status
 
-from app.api.deps import CurrentUser, SessionDep
-from app.api.schemas import EpisodeOut
-from app.db.models import EPISODE_STATUSES, PROTOCOLS, Episode
+from app.api.deps import CurrentUser, DbId, SessionDep
+from app.api.schemas import EpisodeOut, EpisodeStatus
+from app.db.models import PROTOCOLS, Episode
 from app.db.queries import list_episodes
 
 router = APIRouter(prefix="/episodes", tags=["episodes"])
@@ -16,21 +18,16 @@ def _visible(user, episode: Episode) -> bool:
 
 @router.get("", response_model=list[EpisodeOut])
 def episodes(session: SessionDep, user: CurrentUser,
-             protocol: str | None = Query(None, description=f"one of {', '.join(PROTOCOLS)}"),
-             status_: str | None = Query(None, alias="status", description=f"one of {', '.join(EPISODE_STATUSES)}")):
+             protocol: Literal[*PROTOCOLS] | None = Query(None),
+             status_: EpisodeStatus | None = Query(None, alias="status")):
     if user.role == "labeler":
         raise HTTPException(status.HTTP_403_FORBIDDEN, "labelers see episodes only through the labeling queue")
-    if protocol is not None and protocol not in PROTOCOLS:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, f"protocol: expected one of {', '.join(PROTOCOLS)}")
-    if status_ is not None and status_ not in EPISODE_STATUSES:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY,
-                            f"status: expected one of {', '.join(EPISODE_STATUSES)}")
     found = list_episodes(session, protocol, [status_] if status_ else None)
     return [e for e in found if _visible(user, e)]
 
 
 @router.get("/{episode_id}", response_model=EpisodeOut)
-def episode(episode_id: int, session: SessionDep, user: CurrentUser):
+def episode(episode_id: DbId, session: SessionDep, user: CurrentUser):
     found = session.get(Episode, episode_id)
     if found is None or not _visible(user, found):
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"episode {episode_id}: not found")

@@ -8,10 +8,10 @@ from typing import Literal
 from fastapi import APIRouter, HTTPException, Query, status
 from fastapi.responses import FileResponse
 
-from app.api.deps import ResearcherUser, SessionDep
-from app.api.schemas import JobIn, JobOut, StudyOut
+from app.api.deps import DbId, ResearcherUser, SessionDep
+from app.api.schemas import JobIn, JobKind, JobOut, StudyOut
 from app.db import jobs
-from app.db.models import JOB_KINDS, Job
+from app.db.models import Job
 from app.services.jobs import submit_job
 from app.settings import get_settings
 from vbt_core.study.folder import FILES, read_study, study_folder
@@ -35,14 +35,12 @@ def create(body: JobIn, session: SessionDep, user: ResearcherUser):
 
 @router.get("", response_model=list[JobOut])
 def list_(session: SessionDep, _: ResearcherUser,
-          kind: str | None = Query(None, description=f"one of {', '.join(JOB_KINDS)}")):
-    if kind is not None and kind not in JOB_KINDS:
-        raise _unprocessable(f"kind: expected one of {', '.join(JOB_KINDS)}")
+          kind: JobKind | None = Query(None)):
     return [JobOut.listed(j) for j in jobs.list_jobs(session, kind)]
 
 
 @router.get("/{job_id}", response_model=JobOut)
-def get(job_id: int, session: SessionDep, _: ResearcherUser):
+def get(job_id: DbId, session: SessionDep, _: ResearcherUser):
     job = session.get(Job, job_id)
     if job is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"job {job_id}: not found")
@@ -50,7 +48,7 @@ def get(job_id: int, session: SessionDep, _: ResearcherUser):
 
 
 @router.post("/{job_id}/cancel", response_model=JobOut)
-def cancel(job_id: int, session: SessionDep, _: ResearcherUser):
+def cancel(job_id: DbId, session: SessionDep, _: ResearcherUser):
     job = jobs.cancel(session, job_id)
     if job is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"job {job_id}: not found")
@@ -67,7 +65,7 @@ def _study(session, job_id: int) -> tuple[Job, Path]:
 
 
 @router.get("/{job_id}/study", response_model=StudyOut)
-def study(job_id: int, session: SessionDep, _: ResearcherUser):
+def study(job_id: DbId, session: SessionDep, _: ResearcherUser):
     """A reproduce job's study: the stages done, and the paper's claims once reported."""
     job, folder = _study(session, job_id)
     return {"job_id": job.id, "scale": job.params["scale"], "seeds": job.params["seeds"], **read_study(folder)}
@@ -75,7 +73,7 @@ def study(job_id: int, session: SessionDep, _: ResearcherUser):
 
 @router.get("/{job_id}/study/{name}", response_class=FileResponse,
             responses={200: {"content": {"image/png": {}, "text/markdown": {}, "application/json": {}}}})
-def study_file(job_id: int, name: Literal[*FILES], session: SessionDep, _: ResearcherUser):
+def study_file(job_id: DbId, name: Literal[*FILES], session: SessionDep, _: ResearcherUser):
     """One file of the study's folder: REPORT.md, results.json or a figure."""
     _, folder = _study(session, job_id)
     path = folder / name

@@ -8,7 +8,7 @@ from typing import Annotated, Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Path, Query, Response, status
 
-from app.api.deps import AdminUser, CurrentUser, ResearcherUser, SessionDep, require_role
+from app.api.deps import AdminUser, CurrentUser, DbId, QueryId, ResearcherUser, SessionDep, require_role
 from app.api.schemas import (Disagreement, EpisodeLabel, FrameImages, LabelItem, LabelNext, LabelStats, ReopenIn,
                              Tally, VoteIn, VoteOut)
 from app.db import label_quality, label_queue, votes
@@ -36,7 +36,7 @@ def _images(key: str, back: int) -> FrameImages:
 
 @router.get("/labels/next", response_model=LabelNext)
 def next_episode(session: SessionDep, user: VoterUser,
-                 skip: list[int] = Query(default=[], description="episode ids skipped in this sitting")) -> LabelNext:
+                 skip: list[QueryId] = Query(default=[], max_length=1000, description="episode ids skipped in this sitting")) -> LabelNext:
     """One random episode the caller may still vote on (final frames only), their own tally."""
     label_queue.refresh_queue(session)
     request = label_queue.next_request(session, user, skip)
@@ -62,7 +62,7 @@ def frame(key: str, camera: Literal[*CAMERAS], session: SessionDep, user: Curren
 
 
 @router.post("/episodes/{episode_id}/votes", response_model=VoteOut, status_code=status.HTTP_201_CREATED)
-def vote(episode_id: int, body: VoteIn, session: SessionDep, user: VoterUser) -> VoteOut:
+def vote(episode_id: DbId, body: VoteIn, session: SessionDep, user: VoterUser) -> VoteOut:
     """Cast the caller's one vote; 409 if they voted already or three others have."""
     label_queue.refresh_queue(session)
     with _rules():
@@ -72,7 +72,7 @@ def vote(episode_id: int, body: VoteIn, session: SessionDep, user: VoterUser) ->
 
 
 @router.put("/episodes/{episode_id}/votes", response_model=VoteOut)
-def change_vote(episode_id: int, body: VoteIn, session: SessionDep, user: VoterUser) -> VoteOut:
+def change_vote(episode_id: DbId, body: VoteIn, session: SessionDep, user: VoterUser) -> VoteOut:
     """Change the caller's vote; 409 once the episode is decided."""
     with _rules():
         votes.change_vote(session, episode_id, user, body.success)
@@ -81,7 +81,7 @@ def change_vote(episode_id: int, body: VoteIn, session: SessionDep, user: VoterU
 
 
 @router.get("/episodes/{episode_id}/label", response_model=EpisodeLabel)
-def episode_label(episode_id: int, session: SessionDep, _: ResearcherUser) -> EpisodeLabel:
+def episode_label(episode_id: DbId, session: SessionDep, _: ResearcherUser) -> EpisodeLabel:
     label = votes.episode_label(session, episode_id)
     if label is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"episode {episode_id}: not found")
@@ -89,7 +89,7 @@ def episode_label(episode_id: int, session: SessionDep, _: ResearcherUser) -> Ep
 
 
 @router.post("/episodes/{episode_id}/label/reopen", response_model=EpisodeLabel)
-def reopen(episode_id: int, body: ReopenIn, session: SessionDep, admin: AdminUser) -> EpisodeLabel:
+def reopen(episode_id: DbId, body: ReopenIn, session: SessionDep, admin: AdminUser) -> EpisodeLabel:
     """Withdraw the episode's votes (kept in the audit trail) and queue it for three new ones."""
     with _rules():
         label = votes.reopen(session, episode_id, admin, body.reason)

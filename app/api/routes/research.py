@@ -7,9 +7,9 @@ from typing import Literal
 
 from fastapi import APIRouter, HTTPException, Path, Query, Response, status
 
-from app.api.deps import ResearcherUser, SessionDep
-from app.api.schemas import ResearchEpisode
-from app.db.models import CAMERAS, SPLITS
+from app.api.deps import DbId, MAX_ID, ResearcherUser, SessionDep
+from app.api.schemas import ResearchEpisode, Split
+from app.db.models import CAMERAS
 from app.db.queries import dataset_split_episodes, frame_png, get_dataset
 
 router = APIRouter(prefix="/research", tags=["research"])
@@ -17,9 +17,7 @@ router = APIRouter(prefix="/research", tags=["research"])
 
 @router.get("/datasets/{name}/episodes", response_model=list[ResearchEpisode])
 def dataset_episodes(name: str, session: SessionDep, _: ResearcherUser,
-                     version: int | None = Query(None, ge=1), split: str | None = Query(None, description="train or heldout")):
-    if split is not None and split not in SPLITS:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, f"split: expected one of {', '.join(SPLITS)}")
+                     version: int | None = Query(None, ge=1, le=MAX_ID), split: Split | None = Query(None)):
     try:
         dataset = get_dataset(session, name, version)
     except LookupError as error:
@@ -29,7 +27,7 @@ def dataset_episodes(name: str, session: SessionDep, _: ResearcherUser,
 
 @router.get("/episodes/{episode_id}/frames/{index}/{camera}", response_class=Response,
             responses={200: {"content": {"image/png": {}}}})
-def frame(episode_id: int, session: SessionDep, _: ResearcherUser, index: int = Path(ge=0),
+def frame(episode_id: DbId, session: SessionDep, _: ResearcherUser, index: int = Path(ge=0, le=MAX_ID),
           camera: Literal[*CAMERAS] = Path()) -> Response:
     png = frame_png(session, episode_id, index, camera)
     if png is None:

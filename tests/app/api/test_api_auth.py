@@ -42,7 +42,7 @@ def test_roles_see_only_what_they_need(live_server):
 
 def test_bad_user_bodies_name_the_field(live_server):
     status, body = live_server.request("POST", "/api/users", live_server.admin_token, {"name": "z", "role": "boss"})
-    assert status == 422 and body["detail"][0]["loc"][-1] == "role"
+    assert status == 422 and body["errors"][0]["loc"][-1] == "role" and "role" in body["detail"]
     status, _ = live_server.request("POST", "/api/users", live_server.admin_token, {"name": "dup", "role": "operator"})
     assert status == 201
     status, body = live_server.request("POST", "/api/users", live_server.admin_token, {"name": "dup", "role": "operator"})

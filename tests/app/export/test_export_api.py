@@ -111,8 +111,7 @@ def test_bad_requests_name_the_field_and_change_nothing(server, researcher, quer
     before = _snapshot(server)
     got, body = server.request("GET", query, researcher)
     assert got == status
-    detail = body["detail"]
-    assert field in detail if isinstance(detail, str) else detail[0]["loc"] == ["query", field]
+    assert isinstance(body["detail"], str) and field in body["detail"]  # one error shape (app/api/errors.py)
     assert _snapshot(server) == before
 
 

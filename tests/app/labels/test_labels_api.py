@@ -65,7 +65,7 @@ def test_second_vote_own_episode_and_bad_bodies(live_server, store, people):
     for body, field in [({"success": "maybe"}, "success"), ({}, "success"), ({"success": 1}, "success"),
                         ({"success": True, "extra": 1}, "extra")]:
         status, answer = live_server.request("POST", f"/api/episodes/{episode_id}/votes", people["l2"], body)
-        assert status == 422 and answer["detail"][0]["loc"][-1] == field, answer
+        assert status == 422 and answer["errors"][0]["loc"][-1] == field and field in answer["detail"], answer
     assert label(live_server, people, episode_id)["votes"] == 2, "bad requests change nothing"
 
 
@@ -95,7 +95,7 @@ def test_admin_reopens_for_three_new_votes(live_server, store, people):
     path = f"/api/episodes/{episode_id}/label/reopen"
     assert live_server.request("POST", path, people["res"], {"reason": "blurry"})[0] == 403
     status, body = live_server.request("POST", path, live_server.admin_token, {"reason": ""})
-    assert status == 422 and body["detail"][0]["loc"][-1] == "reason"
+    assert status == 422 and body["errors"][0]["loc"][-1] == "reason"
     status, body = live_server.request("POST", path, live_server.admin_token, {"reason": "blurry frames"})
     assert status == 200 and body == {"episode_id": episode_id, "decided": False, "success": None, "votes": 0,
                                       "success_votes": 0, "round": 2}

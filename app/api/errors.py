@@ -1,0 +1,66 @@
+"""One error shape for every refusal, documented on every operation that can give it.
+
+FastAPI answers a request it cannot parse with `detail` as a list of {loc, msg, type} and
+our routes refuse with `detail` as a sentence; clients (and the OpenAPI schema) get one shape
+instead: `{"detail": "field: what is allowed; ...", "errors": [...]}`, `errors` present only
+for a request that failed validation. The schema names, per operation, the codes it can
+return: 422 for any with parameters or a body, and 401, 403, 404 and 409 for those that need
+a token (a role, a resource that may not exist, a state that may conflict)."""
+
+from __future__ import annotations
+
+from fastapi import FastAPI, Request
+from fastapi.encoders import jsonable_encoder
+from fastapi.exceptions import RequestValidationError
+from fastapi.openapi.utils import get_openapi
+from fastapi.responses import JSONResponse
+
+from app.api.schemas import Error
+
+AUTH_CODES = {401: "no valid token", 403: "the role may not do this", 404: "no such resource",
+              409: "conflicts with the stored state"}
+
+
+def describe(errors: list[dict]) -> str:
+    """'field: message; ...' (the location without its 'query'/'path'/'body' prefix)."""
+    parts = []
+    for error in errors:
+        loc = [str(p) for p in error.get("loc", ())][1:]
+        parts.append(f"{'.'.join(loc) or 'request'}: {error.get('msg', 'invalid')}")
+    return "; ".join(parts)
+
+
+async def validation_error(request: Request, exc: RequestValidationError) -> JSONResponse:
+    errors = jsonable_encoder(exc.errors(), custom_encoder={Exception: str})
+    for error in errors:
+        error.pop("ctx", None)  # may hold the raw exception; msg already says it
+        error.pop("input", None)  # echoes what was sent, possibly huge
+    return JSONResponse({"detail": describe(errors), "errors": errors}, status_code=422)
+
+
+def install(app: FastAPI) -> None:
+    app.add_exception_handler(RequestValidationError, validation_error)
+
+    def openapi() -> dict:
+        if app.openapi_schema:
+            return app.openapi_schema
+        schema = get_openapi(title=app.title, version=app.version, routes=app.routes)
+        components = schema.setdefault("components", {}).setdefault("schemas", {})
+        components["Error"] = Error.model_json_schema(ref_template="#/components/schemas/{model}")
+        components.pop("HTTPValidationError", None)
+        components.pop("ValidationError", None)
+        error = {"content": {"application/json": {"schema": {"$ref": "#/components/schemas/Error"}}}}
+        for operations in schema["paths"].values():
+            for operation in operations.values():
+                codes = dict(AUTH_CODES) if "security" in operation else {}  # the bearer token's routes
+                if "parameters" in operation or "requestBody" in operation:
+                    codes[422] = "the request is invalid"
+                if "requestBody" in operation:
+                    codes[400] = "the body is not JSON"
+                responses = operation.setdefault("responses", {})
+                for code, why in codes.items():
+                    responses[str(code)] = {"description": why, **error}
+        app.openapi_schema = schema
+        return schema
+
+    app.openapi = openapi
