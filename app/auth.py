@@ -14,6 +14,7 @@ from pathlib import Path
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from app.db.engine import private_dir
 from app.db.models import ROLES, User
 
 ADMIN_NAME = "admin"
@@ -54,8 +55,7 @@ def ensure_admin(session: Session, data_dir: Path) -> str | None:
     if session.scalar(select(User).where(User.role == "admin")) is not None:
         return None
     token = add_user(session, ADMIN_NAME, "admin")
-    data_dir.mkdir(parents=True, exist_ok=True)
-    path = data_dir / ADMIN_TOKEN_FILE
+    path = private_dir(data_dir) / ADMIN_TOKEN_FILE
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
     with os.fdopen(fd, "w") as f:
         f.write(token + "\n")

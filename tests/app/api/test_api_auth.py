@@ -19,6 +19,9 @@ def test_health_is_open(live_server):
 def test_first_start_wrote_the_admin_token_privately(live_server):
     path = live_server.data_dir / "admin-token"
     assert stat.S_IMODE(path.stat().st_mode) == 0o600
+    assert stat.S_IMODE(live_server.data_dir.stat().st_mode) == 0o700, "the store is no other local user's"
+    for name in ("vbt.db", "vbt.db-wal"):
+        assert stat.S_IMODE((live_server.data_dir / name).stat().st_mode) == 0o600, name
     status, me = live_server.request("GET", "/api/users/me", live_server.admin_token)
     assert status == 200 and me["name"] == "admin" and me["role"] == "admin"
 
