@@ -29,6 +29,9 @@ class Settings(BaseSettings):
     # The job kinds a worker takes, comma-separated (e.g. "train" on a GPU box, "evaluate" on
     # CPU boxes); empty: all of them.
     worker_kinds: str = ""
+    # Labels come from labelers. Operators may vote too (never on their own episodes) only if
+    # this is set; admins and researchers never: they see how each episode was made.
+    operators_vote: bool = False
     # Set by `vbt serve` for the worker it starts: the worker stops when serve is gone.
     worker_parent_pid: int | None = None
 

@@ -8,14 +8,26 @@ from typing import Annotated, Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Path, Query, Response, status
 
-from app.api.deps import AdminUser, CurrentUser, DbId, QueryId, ResearcherUser, SessionDep, require_role
+from app.api.deps import AdminUser, CurrentUser, DbId, QueryId, ResearcherUser, SessionDep
 from app.api.schemas import (Disagreement, EpisodeLabel, FrameImages, LabelItem, LabelNext, LabelStats, ReopenIn,
                              Tally, VoteIn, VoteOut)
 from app.db import label_quality, label_queue, votes
 from app.db.models import CAMERAS, User
+from app.settings import get_settings
 
 router = APIRouter(tags=["labels"])
-VoterUser = Annotated[User, Depends(require_role("labeler", "operator"))]
+def voter(user: CurrentUser) -> User:
+    """Labelers; operators too where VBT_OPERATORS_VOTE allows it; never admins or researchers,
+    who see protocols, operators and A/B assignments."""
+    if user.role == "labeler" or (user.role == "operator" and get_settings().operators_vote):
+        return user
+    allowed = "labelers" + (" and operators" if get_settings().operators_vote else
+                            " (operators too if VBT_OPERATORS_VOTE is set)")
+    raise HTTPException(status.HTTP_403_FORBIDDEN, f"role {user.role!r} may not vote: votes are for {allowed}, "
+                                                   "who never see how an episode was made")
+
+
+VoterUser = Annotated[User, Depends(voter)]
 REFUSAL_STATUS = {"missing": status.HTTP_404_NOT_FOUND, "own": status.HTTP_403_FORBIDDEN,
                   "conflict": status.HTTP_409_CONFLICT}
 READERS = ("researcher", "admin")

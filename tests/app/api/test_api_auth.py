@@ -86,3 +86,10 @@ def test_operators_see_their_own_episodes_only(live_server):
     status, episodes = live_server.request("GET", "/api/episodes", live_server.admin_token)
     assert status == 200 and [e["operator"] for e in episodes] == ["scripted", "op-b", "op-c"]
     assert live_server.request("GET", f"/api/episodes/{episodes[0]['id']}", operator)[0] == 404
+
+
+def test_by_default_only_labelers_vote(live_server):
+    operator = live_server.add_user("vote-op", "operator")
+    status, body = live_server.request("GET", "/api/labels/next", operator)
+    assert status == 403 and "VBT_OPERATORS_VOTE" in body["detail"]
+    assert live_server.request("GET", "/api/labels/next", live_server.add_user("vote-lab", "labeler"))[0] == 200

@@ -11,8 +11,19 @@ import pytest
 from label_helpers import frame_value, png_value
 
 from app.db.label_quality import fleiss_kappa
+from tests.conftest import start_server
 
 PATTERNS = list(itertools.product([True, False], repeat=3))
+
+
+@pytest.fixture(scope="module")
+def live_server(tmp_path_factory):
+    """A server whose operators may vote (on others' episodes): the rules for them are tested here."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("VBT_OPERATORS_VOTE", "true")
+        server = start_server(tmp_path_factory.mktemp("labels"))
+    yield server
+    server.stop()
 
 
 @pytest.fixture(scope="module")
@@ -61,6 +72,9 @@ def test_second_vote_own_episode_and_bad_bodies(live_server, store, people):
     assert status == 403 and "own" in body["detail"]
     assert vote(live_server, people["op-own"], episode_id, True)[0] == 201, "operators vote on others' episodes"
     assert vote(live_server, people["res"], episode_id, True)[0] == 403, "researchers are not blinded"
+    status, body = vote(live_server, live_server.admin_token, episode_id, True)
+    assert status == 403 and "may not vote" in body["detail"], "admins see protocols and A/B assignments"
+    assert live_server.request("GET", "/api/labels/next", live_server.admin_token)[0] == 403
     assert vote(live_server, people["l2"], 10**6, True)[0] == 404
     for body, field in [({"success": "maybe"}, "success"), ({}, "success"), ({"success": 1}, "success"),
                         ({"success": True, "extra": 1}, "extra")]:
