@@ -15,7 +15,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.db.engine import private_dir
-from app.db.models import ROLES, User
+from app.db.models import ROLES, SYSTEM_ACCOUNTS, User
 
 ADMIN_NAME = "admin"
 ADMIN_TOKEN_FILE = "admin-token"
@@ -35,6 +35,8 @@ def add_user(session: Session, name: str, role: str) -> str:
         raise ValueError(f"role: expected one of {', '.join(ROLES)}, got {role!r}")
     if not name or len(name) > 64 or not name.replace("-", "").replace("_", "").replace(".", "").isalnum():
         raise ValueError(f"name: expected 1..64 letters, digits, '-', '_' or '.', got {name!r}")
+    if name in SYSTEM_ACCOUNTS:
+        raise ValueError(f"name: {name!r} is reserved for the system's own account ({', '.join(SYSTEM_ACCOUNTS)})")
     if session.scalar(select(User).where(User.name == name)) is not None:
         raise ValueError(f"name: a user called {name!r} already exists")
     token = new_token()

@@ -13,7 +13,7 @@ from collections.abc import Callable, Mapping, Sequence
 from sqlalchemy import select
 from sqlalchemy.orm import InstrumentedAttribute, Session
 
-from app.db.models import SPLITS, Dataset, DatasetEpisode, Episode, User
+from app.db.models import SPLITS, SYSTEM_ACCOUNTS, Dataset, DatasetEpisode, Episode, User
 from app.db.queries import next_dataset_version
 from app.db.votes import majority_labels
 from vbt_core.data.mixing import EpisodeSummary, plan_dataset
@@ -56,7 +56,8 @@ def usable_summaries(session: Session, protocols: Sequence[str], label_source: s
              .where(Episode.protocol.in_(list(protocols)), Episode.status.in_(USABLE_STATUSES),
                     Episode.num_steps > 0))
     if operator is not None:
-        query = query.join(User, User.id == Episode.operator_id).where(User.name == operator)
+        query = query.join(User, User.id == Episode.operator_id).where(
+            User.name == operator, User.system.is_(operator in SYSTEM_ACCOUNTS))
     rows = session.execute(query).all()
     labels = episode_labels(session, [r.id for r in rows], label_source)
     return [EpisodeSummary(r.id, r.protocol, r.num_steps) for r in rows if r.id in labels

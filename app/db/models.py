@@ -66,6 +66,9 @@ class Base(DeclarativeBase):
     type_annotation_map = {dict[str, Any]: JSON, datetime: DateTime(timezone=True)}
 
 
+SYSTEM_ACCOUNTS = ("scripted", "evaluator")
+
+
 class User(Base):
     __tablename__ = "users"
     __table_args__ = (CheckConstraint(one_of("role", ROLES), name="role"),)
@@ -75,6 +78,9 @@ class User(Base):
     role: Mapped[str] = mapped_column(String(16), default="operator")
     token_hash: Mapped[str | None] = mapped_column(String(255))
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    # The product's own accounts (SYSTEM_ACCOUNTS: the scripted operator, the A/B evaluator),
+    # marked here (migration 0008) rather than recognised by name; they have no token.
+    system: Mapped[bool] = mapped_column(Boolean, default=False)
 
 
 class Episode(Base):

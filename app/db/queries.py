@@ -7,20 +7,24 @@ from collections.abc import Sequence
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session, selectinload
 
-from app.db.models import ROLES, Dataset, DatasetEpisode, Episode, Frame, User
+from app.db.models import ROLES, SYSTEM_ACCOUNTS, Dataset, DatasetEpisode, Episode, Frame, User
 
 
 def get_or_create_user(session: Session, name: str, role: str = "operator") -> User:
-    """The user called `name`; created with `role` if there is none yet."""
+    """The user called `name`; created with `role` if there is none yet (a name of
+    SYSTEM_ACCOUNTS as the system's own account)."""
     if not name or len(name) > 64:
         raise ValueError(f"operator: expected a name of 1..64 characters, got {name!r}")
     if role not in ROLES:
         raise ValueError(f"role: expected one of {', '.join(ROLES)}, got {role!r}")
+    system = name in SYSTEM_ACCOUNTS
     user = session.scalar(select(User).where(User.name == name))
     if user is None:
-        user = User(name=name, role=role)
+        user = User(name=name, role=role, system=system)
         session.add(user)
         session.flush()
+    elif system and not user.system:
+        raise ValueError(f"operator: {name!r} is a person's account here, not the system's; rename that user")
     return user
 
 

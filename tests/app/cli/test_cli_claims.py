@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from sqlalchemy import select, text
 from store_helpers import SIM_CONFIG, record_synthetic, synthetic_obs
 
@@ -52,3 +54,20 @@ def test_collect_seed_names_the_scenes_and_episodes_status_filters(db_url, capsy
     assert [(e["seed"], e["status"]) for e in json.loads(out)] == [(7, "incomplete")]
     _, out = run(capsys, "episodes", "--status", "complete", "--json")
     assert sorted(e["seed"] for e in json.loads(out)) == [8, 40, 41]
+
+
+def test_the_systems_accounts_are_marked_and_their_names_reserved(db_url, capsys):
+    code, _ = run(capsys, "collect", "--protocol", "success", "--episodes", "1")
+    assert code == 0
+    sessions = open_store(db_url)
+    with sessions() as session:
+        scripted = session.scalar(select(User).where(User.name == "scripted"))
+        assert scripted.system and scripted.token_hash is None
+    for name in ("scripted", "evaluator"):
+        with pytest.raises(SystemExit, match="reserved for the system's own account"):
+            main(["users", "add", name, "--role", "operator"])
+    run(capsys, "users", "add", "ada", "--role", "operator")
+    with sessions() as session, pytest.raises(ValueError, match="a person's account"):
+        with session.begin():
+            session.execute(text("UPDATE users SET name = 'evaluator' WHERE name = 'ada'"))
+        EpisodeRecorder(sessions, "evaluator").start("success", 0, SIM_CONFIG, synthetic_obs(0, 0))

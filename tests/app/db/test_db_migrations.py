@@ -30,7 +30,9 @@ def test_upgrade_empty_downgrade_one_step_upgrade_again(db_url):
     assert current_revision(db_url) == head_revision()
     assert table_names(db_url) == TABLES
     downgrade_database(db_url, "-1")
-    assert current_revision(db_url) == "0006"
+    assert current_revision(db_url) == "0007"
+    assert "system" not in {c["name"] for c in inspect(make_engine(db_url)).get_columns("users")}
+    downgrade_database(db_url, "0006")
     assert table_names(db_url) == TABLES - {"workers"}
     downgrade_database(db_url, "0005")
     engine = make_engine(db_url)
