@@ -13,7 +13,7 @@ import numpy as np
 import viser
 
 from app.db.models import User
-from app.teleop.scene_view import SceneView
+from app.teleop.scene_view import CAMERA_LOOK_AT, CAMERA_POSITION, SceneView
 from app.teleop.session import TeleopSession, View
 from vbt_core.protocols import COLLECTION_PROTOCOLS
 from vbt_core.sim import SimConfig
@@ -206,6 +206,10 @@ class CockpitServer:
     def __init__(self, host: str, port: int, make_session: Callable[[User], TeleopSession],
                  authenticate: Callable[[str], User | None], list_resumable: Callable[[User], list[int]]):
         self.server = viser.ViserServer(host=host, port=port, label="VBT cockpit", verbose=False)
+        # "Reset View" returns to the view the scene opens with (scene_view.py), not viser's
+        # default far above the origin.
+        self.server.initial_camera.position = CAMERA_POSITION
+        self.server.initial_camera.look_at = CAMERA_LOOK_AT
         self._cockpits: dict[int, Cockpit] = {}
 
         @self.server.on_client_connect
