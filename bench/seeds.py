@@ -1,7 +1,7 @@
 """Training throughput of a grid's seeds on this machine: grad steps per second summed over
 seeds, three ways, measured in one run; prints one JSON.
 
-    python bench/seeds.py [--algo iql] [--seeds 2] [--steps 300]
+    python bench/seeds.py [--algo iql] [--seeds 2] [--steps 400]
 
 - `one_seed`: one training run alone, XLA using every core (what `vbt train` does);
 - `processes`: `--seeds` runs at once, each its own process limited to cores / seeds threads
@@ -99,7 +99,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--algo", default="iql")
     parser.add_argument("--seeds", type=int, default=2)
-    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--steps", type=int, default=400)
     parser.add_argument("--child", choices=["train", "vmap"])
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
