@@ -45,6 +45,29 @@ def add_user(session: Session, name: str, role: str) -> str:
     return token
 
 
+def _person(session: Session, name: str) -> User:
+    user = session.scalar(select(User).where(User.name == name))
+    if user is None:
+        raise LookupError(f"user {name!r}: not found")
+    if user.system:
+        raise ValueError(f"name: {name!r} is the system's own account; it has no token")
+    return user
+
+
+def rotate_token(session: Session, name: str) -> str:
+    """A new token for `name`, returned once; the old one is refused from the next request on."""
+    user, token = _person(session, name), new_token()
+    user.token_hash = hash_token(token)
+    session.flush()
+    return token
+
+
+def revoke_token(session: Session, name: str) -> None:
+    """No token of `name`'s works any more (the user is disabled) until one is rotated in."""
+    _person(session, name).token_hash = None
+    session.flush()
+
+
 def authenticate(session: Session, token: str | None) -> User | None:
     if not token:
         return None

@@ -41,6 +41,12 @@ class UserOut(BaseModel):
     name: str
     role: Role
     created_at: UTCDatetime
+    active: bool = Field(description="false once the token is revoked, until a new one is rotated in")
+
+
+class UserToken(BaseModel):
+    name: str
+    token: str = Field(description="shown only now; the user's previous token no longer works")
 
 
 class UserCreate(BaseModel):

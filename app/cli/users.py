@@ -1,10 +1,11 @@
-"""`vbt users add NAME --role R` (prints the token once, alone on the last line), `vbt users list`."""
+"""`vbt users add NAME --role R` and `vbt users rotate NAME` (each prints a token once, alone on
+the last line), `vbt users revoke NAME` (disables the user until a rotate), `vbt users list`."""
 
 from __future__ import annotations
 
 import argparse
 
-from app.auth import add_user
+from app.auth import add_user, revoke_token, rotate_token
 from app.db.migrate import open_store
 from app.db.models import ROLES
 from app.db.queries import list_users
@@ -22,10 +23,32 @@ def add(args: argparse.Namespace) -> int:
     return 0
 
 
+def rotate(args: argparse.Namespace) -> int:
+    try:
+        with open_store().begin() as session:
+            token = rotate_token(session, args.name)
+    except (LookupError, ValueError) as error:
+        raise SystemExit(f"vbt users rotate: {str(error).strip(chr(39))}") from None
+    print(f"New token for {args.name!r}, shown only now (the old one no longer works):")
+    print(token)
+    return 0
+
+
+def revoke(args: argparse.Namespace) -> int:
+    try:
+        with open_store().begin() as session:
+            revoke_token(session, args.name)
+    except (LookupError, ValueError) as error:
+        raise SystemExit(f"vbt users revoke: {str(error).strip(chr(39))}") from None
+    print(f"Revoked {args.name!r}'s token: they are disabled until `vbt users rotate {args.name}`.")
+    return 0
+
+
 def show(args: argparse.Namespace) -> int:
     with open_store()() as session:
         for user in list_users(session):
-            print(f"{user.id:>4}  {user.name:<24} {user.role}")
+            state = "" if user.active or user.system else "  (revoked)"
+            print(f"{user.id:>4}  {user.name:<24} {user.role}{state}")
     return 0
 
 
@@ -36,4 +59,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_parser.add_argument("name")
     add_parser.add_argument("--role", required=True, choices=ROLES)
     add_parser.set_defaults(func=add)
+    for name, func, text in (("rotate", rotate, "give a user a new token (the old one stops working)"),
+                             ("revoke", revoke, "revoke a user's token: disabled until rotated")):
+        command = commands.add_parser(name, help=text)
+        command.add_argument("name")
+        command.set_defaults(func=func)
     commands.add_parser("list", help="list users").set_defaults(func=show)

@@ -82,6 +82,11 @@ class User(Base):
     # marked here (migration 0008) rather than recognised by name; they have no token.
     system: Mapped[bool] = mapped_column(Boolean, default=False)
 
+    @property
+    def active(self) -> bool:
+        """Whether a token logs this user in (revoking it disables the user)."""
+        return self.token_hash is not None
+
 
 class Episode(Base):
     __tablename__ = "episodes"

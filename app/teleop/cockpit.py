@@ -59,7 +59,7 @@ class Cockpit:
             why = "Unknown token." if user is None else f"Role {user.role!r} cannot operate the robot."
             self._login_md.content = f"## VBT cockpit\n**{why}** Paste an operator token."
             return
-        self.user = user
+        self.user, self._token_text = user, self._token.value.strip()
         for handle in (self._login_md, self._token, self._login):
             handle.remove()
         self.session = self._thread.submit(self._make_session, user).result()
@@ -133,8 +133,22 @@ class Cockpit:
                                   "No incomplete episodes.")
 
     def _run(self, action: Callable[[TeleopSession], View]) -> None:
-        """Apply one operator action on this tab's simulator thread, and redraw."""
+        """Apply one operator action on this tab's simulator thread, and redraw; once the
+        tab's token is revoked or rotated, end the tab instead (its episode kept)."""
+        if self.session is None:
+            return
+        if self._authenticate(self._token_text) is None:
+            self._thread.submit(self._end_revoked).result()
+            return
         self._thread.submit(self._apply, action).result()
+
+    def _end_revoked(self) -> None:
+        episode = self.session.recorder.episode_id if self.session.recording else None
+        self.session.close()  # a recording episode is kept as incomplete, as when a tab closes
+        self.session = None
+        kept = f" Episode {episode} is kept as incomplete." if episode is not None else ""
+        self.status_md.content = f"**Your token no longer works (revoked or rotated): this tab is closed.**{kept} " \
+                                 "Reload the page and log in with a new token."
 
     def _apply(self, action: Callable[[TeleopSession], View]) -> None:
         try:
@@ -180,6 +194,7 @@ class Cockpit:
     def close(self) -> None:
         if self.session is not None:
             self._thread.submit(self.session.close).result()
+            self.session = None
         self._thread.shutdown()
 
 

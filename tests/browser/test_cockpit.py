@@ -96,6 +96,20 @@ def test_vbt_episode_by_keyboard_lands_in_the_store(pages, live_server):
     page.close()
 
 
+def test_an_open_tab_stops_at_its_next_action_once_its_token_is_revoked(pages, live_server):
+    page, episode_id = start_recording(pages, live_server, "op-revoked")
+    page.mouse.click(300, 450)
+    press(page, live_server, episode_id, "s", 2)
+    assert live_server.request("DELETE", "/api/users/op-revoked/token", live_server.admin_token)[0] == 204
+    page.keyboard.press("s")
+    page.get_by_text("Your token no longer works").wait_for()
+    assert page.get_by_text(f"Episode {episode_id} is kept as incomplete").count() == 1
+    assert rows(live_server, "SELECT status, num_steps FROM episodes WHERE id = ?", episode_id) == [("incomplete", 2)]
+    page.keyboard.press("s")  # and nothing more is recorded
+    page.wait_for_timeout(1000)
+    assert rows(live_server, "SELECT COUNT(*) FROM steps WHERE episode_id = ?", episode_id) == [(2,)]
+
+
 # Where the target gizmo's z arrow is drawn at the start of every scene (the arm's home pose)
 # seen from scene_view.CAMERA_POSITION in a 1100x750 viewport.
 GIZMO_Z_ARROW = (543, 228)

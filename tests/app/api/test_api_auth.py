@@ -93,3 +93,21 @@ def test_by_default_only_labelers_vote(live_server):
     status, body = live_server.request("GET", "/api/labels/next", operator)
     assert status == 403 and "VBT_OPERATORS_VOTE" in body["detail"]
     assert live_server.request("GET", "/api/labels/next", live_server.add_user("vote-lab", "labeler"))[0] == 200
+
+
+def test_admins_rotate_and_revoke_tokens_refused_from_the_next_request(live_server):
+    old = live_server.add_user("rota", "operator")
+    assert live_server.request("GET", "/api/users/me", old)[0] == 200
+    status, body = live_server.request("POST", "/api/users/rota/token", live_server.admin_token)
+    assert status == 200 and body["name"] == "rota" and body["token"] != old
+    assert live_server.request("GET", "/api/users/me", old)[0] == 401, "the old token is dead at once"
+    new = body["token"]
+    assert live_server.request("GET", "/api/users/me", new)[1]["active"] is True
+    assert live_server.request("POST", "/api/users/rota/token", new)[0] == 403, "only admins rotate"
+    assert live_server.request("DELETE", "/api/users/rota/token", live_server.admin_token)[0] == 204
+    assert live_server.request("GET", "/api/users/me", new)[0] == 401
+    listed = {u["name"]: u["active"] for u in live_server.request("GET", "/api/users", live_server.admin_token)[1]}
+    assert listed["rota"] is False and listed["admin"] is True
+    assert live_server.request("DELETE", "/api/users/nobody/token", live_server.admin_token)[0] == 404
+    status, body = live_server.request("DELETE", "/api/users/admin/token", live_server.admin_token)
+    assert status == 409 and "lock yourself out" in body["detail"]
