@@ -42,6 +42,7 @@ class UserOut(BaseModel):
     role: Role
     created_at: UTCDatetime
     active: bool = Field(description="false once the token is revoked, until a new one is rotated in")
+    system: bool = Field(description="the product's own account (scripted operator, evaluator): no token")
 
 
 class UserToken(BaseModel):

@@ -14,7 +14,31 @@ async function showHome(me) {
 
 async function showUsers() {
   const users = await api("/users");
-  $("user-rows").replaceChildren(...users.map((u) => row([u.id, u.name, u.role])));
+  $("user-rows").replaceChildren(...users.map((u) => {
+    const tr = row([u.id, u.name, u.role, u.system ? "system account" : u.active ? "active" : "revoked", ""]);
+    if (u.system) return tr; // the product's own account: never had a token
+    const rotate = Object.assign(document.createElement("button"), { textContent: "New token" });
+    rotate.onclick = () => tokenAction(u.name, "POST");
+    tr.lastChild.append(rotate);
+    if (u.active) {
+      const revoke = Object.assign(document.createElement("button"), { textContent: "Revoke" });
+      revoke.onclick = () => tokenAction(u.name, "DELETE");
+      tr.lastChild.append(revoke);
+    }
+    return tr;
+  }));
+}
+
+// A new token (the old one dies at once) or none at all (the user is disabled until a new one).
+async function tokenAction(name, method) {
+  try {
+    const body = await api(`/users/${encodeURIComponent(name)}/token`, { method });
+    $("new-token").textContent = method === "POST" ? `New token for ${name} (shown once; the old one no longer works): ${body.token}`
+      : `Revoked ${name}'s token: they are disabled until given a new one.`;
+  } catch (error) {
+    $("new-token").textContent = `Could not change ${name}'s token: ${error.message}`;
+  }
+  await showUsers();
 }
 
 async function showEpisodes() {

@@ -23,6 +23,18 @@ def test_lab_lead_logs_in_adds_users_and_sees_episodes(browser, live_server):
     assert live_server.request("GET", "/api/users/me", tokens["lab2"])[1]["role"] == "labeler"
     assert page.locator("#user-rows tr").count() == 7  # admin, "scripted" (collect) and these five
     assert "missed_grasp@" in page.inner_text("#episode-rows")
+
+    ada = page.locator("#user-rows tr", has_text="ada")
+    ada.get_by_role("button", name="New token").click()
+    page.get_by_text("New token for ada").wait_for()
+    new = page.inner_text("#new-token").rsplit(" ", 1)[-1]
+    assert live_server.request("GET", "/api/users/me", tokens["ada"])[0] == 401, "the old token died"
+    assert live_server.request("GET", "/api/users/me", new)[1]["name"] == "ada"
+    ada.get_by_role("button", name="Revoke").click()
+    page.get_by_text("Revoked ada's token").wait_for()
+    assert live_server.request("GET", "/api/users/me", new)[0] == 401
+    assert "revoked" in page.locator("#user-rows tr", has_text="ada").inner_text()
+    assert page.locator("#user-rows tr", has_text="scripted").get_by_role("button").count() == 0
     page.reload()  # the token is remembered
     page.get_by_text("admin (admin)").wait_for()
     page.close()
