@@ -11,35 +11,31 @@ from app.db.models import ROLES
 from app.db.queries import list_users
 
 
-def add(args: argparse.Namespace) -> int:
-    sessions = open_store()
+def _write(command: str, change):
+    """`change(session)` in one transaction; a refusal exits saying which field and why."""
     try:
-        with sessions.begin() as session:
-            token = add_user(session, args.name, args.role)
-    except ValueError as error:
-        raise SystemExit(f"vbt users add: {error}") from None
+        with open_store().begin() as session:
+            return change(session)
+    except (LookupError, ValueError) as error:  # LookupError's text comes quoted
+        raise SystemExit(f"vbt users {command}: {str(error).strip(chr(39))}") from None
+
+
+def add(args: argparse.Namespace) -> int:
+    token = _write("add", lambda session: add_user(session, args.name, args.role))
     print(f"Created {args.role} {args.name!r}. Their token, shown only now:")
     print(token)
     return 0
 
 
 def rotate(args: argparse.Namespace) -> int:
-    try:
-        with open_store().begin() as session:
-            token = rotate_token(session, args.name)
-    except (LookupError, ValueError) as error:
-        raise SystemExit(f"vbt users rotate: {str(error).strip(chr(39))}") from None
+    token = _write("rotate", lambda session: rotate_token(session, args.name))
     print(f"New token for {args.name!r}, shown only now (the old one no longer works):")
     print(token)
     return 0
 
 
 def revoke(args: argparse.Namespace) -> int:
-    try:
-        with open_store().begin() as session:
-            revoke_token(session, args.name)
-    except (LookupError, ValueError) as error:
-        raise SystemExit(f"vbt users revoke: {str(error).strip(chr(39))}") from None
+    _write("revoke", lambda session: revoke_token(session, args.name))
     print(f"Revoked {args.name!r}'s token: they are disabled until `vbt users rotate {args.name}`.")
     return 0
 

@@ -71,3 +71,20 @@ def test_the_systems_accounts_are_marked_and_their_names_reserved(db_url, capsys
         with session.begin():
             session.execute(text("UPDATE users SET name = 'evaluator' WHERE name = 'ada'"))
         EpisodeRecorder(sessions, "evaluator").start("success", 0, SIM_CONFIG, synthetic_obs(0, 0))
+
+
+def test_users_rotate_and_revoke_from_the_shell(db_url, capsys):
+    _, out = run(capsys, "users", "add", "ida", "--role", "operator")
+    old = out.strip().splitlines()[-1]
+    _, out = run(capsys, "users", "rotate", "ida")
+    new = out.strip().splitlines()[-1]
+    sessions = open_store(db_url)
+    with sessions() as session:
+        assert authenticate(session, old) is None and authenticate(session, new).name == "ida"
+    run(capsys, "users", "revoke", "ida")
+    with sessions() as session:
+        assert authenticate(session, new) is None
+    _, listing = run(capsys, "users", "list")
+    assert "ida" in listing and "(revoked)" in listing
+    with pytest.raises(SystemExit, match="vbt users rotate: user 'nobody': not found"):
+        main(["users", "rotate", "nobody"])
