@@ -146,9 +146,9 @@ class Study:
 
     def train(self) -> None:
         """Every run of the grid not registered yet, `workers` at a time, each process on its
-        own share of the cores: on 2 cores, two one-thread runs side by side make 1.7-1.9x the
-        grad steps per second of one run on both (bench/train.py; jax.vmap over seeds made
-        0.5x: XLA's CPU convolutions batched over parameters are grouped convolutions)."""
+        own share of the cores: on 2 cores, two one-thread runs side by side made 1.48x the
+        grad steps per second of one run on both (bench/seeds.py; jax.vmap over seeds made
+        0.55x: XLA's CPU convolutions batched over parameters are grouped convolutions)."""
         runs = [(kind, algo, s) for kind, algo in GRID for s in range(self.scale.seeds)
                 if f"{kind}/{algo}/{s}" not in self.state["checkpoints"]]
         runs.sort(key=lambda run: not ALGORITHMS[run[1]].learns_q)  # the long runs first
