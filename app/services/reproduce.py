@@ -15,6 +15,7 @@ reached. Everything is seeded from the study's seed; nothing depends on which pr
 
 from __future__ import annotations
 
+import fcntl
 import json
 import math
 import multiprocessing
@@ -100,6 +101,16 @@ class Study:
         the last stage is done."""
         if until is not None and until not in STAGES:
             raise ValueError(f"until: expected one of {', '.join(STAGES)}, got {until!r}")
+        with (self.out / "lock").open("w") as lock:
+            try:  # one study per folder: two would both write state.json and train the same runs
+                fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise ValueError(f"out: another vbt reproduce is running in {self.out}; wait for it "
+                                 "or stop it (it resumes)") from None
+            self.state = self._load_state()  # as the last holder left it
+            return self._run_stages(until)
+
+    def _run_stages(self, until: str | None) -> Path | None:
         for stage in STAGES:
             if stage not in self.state["done"]:
                 start = time.perf_counter()
