@@ -169,6 +169,12 @@ class EpisodeRecorder:
                 raise ValueError(f"episode {episode_id}: no such episode of {self.operator!r}")
             if episode.status != "incomplete":
                 raise ValueError(f"episode {episode_id}: is {episode.status}; only incomplete ones resume")
+            # Guarded: of two tabs resuming at once, only one's UPDATE still finds it incomplete.
+            taken = session.execute(update(Episode).where(Episode.id == episode_id, Episode.status == "incomplete")
+                                    .values(status="recording", ended_at=None, recorder=recorder_tag())
+                                    .execution_options(synchronize_session=False)).rowcount
+            if taken != 1:
+                raise ValueError(f"episode {episode_id}: another tab resumed it first")
             rows = session.execute(
                 select(Step.dx, Step.dy, Step.dz, Step.gripper, Step.terminate, Step.info,
                        Frame.ee_x, Frame.ee_y, Frame.ee_z)
@@ -176,7 +182,6 @@ class EpisodeRecorder:
                 .where(Step.episode_id == episode_id).order_by(Step.index)).all()
             last = session.scalar(select(Step.physics).where(Step.episode_id == episode_id)
                                   .order_by(Step.index.desc()).limit(1))
-            episode.status, episode.ended_at, episode.recorder = "recording", None, recorder_tag()
             protocol, seed, config = episode.protocol, episode.seed, episode.sim_config
         steps = [PastStep(dict(zip(ACTION_FIELDS, row[:5])), np.array(row[6:9]), row[5]) for row in rows]
         self.episode_id, self.num_steps, self._ended = episode_id, len(steps), False
