@@ -130,6 +130,12 @@ class TeleopSession:
         self._info, self.guided = self.runner.info, True
         if resumed.steps:
             self.gripper = int(resumed.steps[-1].action["gripper"])
+        if self.runner.ended:  # its last stored step had ended it: finish it, as it would have been
+            result = self.runner.result()
+            self.recorder.complete(result)  # the operator was never asked: operator_success stays None
+            self._message = (f"Episode {episode_id} had already ended at step {len(resumed.steps)}: "
+                             f"saved as complete. Press New scene for the next one.")
+            return self.view(ended=True, conforms=result.conforms)
         self._message = f"Resumed episode {episode_id} at step {len(resumed.steps)}."
         return self.view()
 

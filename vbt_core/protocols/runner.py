@@ -109,8 +109,17 @@ class EpisodeRunner:
             self.env.set_state(EnvState(seed, len(steps), tuple(float(x) for x in last.ee_pos),
                                         int(last.action["gripper"]), physics))
             self.info = dict(last.info)
+            if last.action["terminate"] or len(steps) >= self.env.config.max_steps:
+                # It had ended (the crash came between its last step and its completion): the
+                # protocol's verdict was stored with that step; settle the protocol, no more steps.
+                self.protocol.finish(self.info["success"])
         self.observation = self.env.observe()
         return self.observation
+
+    @property
+    def ended(self) -> bool:
+        """Whether the episode is over (terminated, at the step limit, or resumed after its end)."""
+        return self.protocol is not None and self.protocol.ended
 
     def step(self, action: Action | Mapping[str, Any]) -> StepRecord:
         """One step of the episode; the sink records it before this returns."""

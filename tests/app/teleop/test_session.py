@@ -7,6 +7,7 @@ from sqlalchemy import select
 from app.db.migrate import open_store
 from app.db.models import Episode, KeyEvent, Step
 from app.teleop.session import TeleopSession
+from vbt_core.contract import Action
 from vbt_core.sim import SimConfig
 
 CONFIG = SimConfig(image_height=32, image_width=32)
@@ -66,6 +67,23 @@ def test_interrupted_episode_resumes_where_it_stopped(sessions):
     episode, steps, _ = stored(sessions, episode_id)
     assert episode.status == "complete" and [s.index for s in steps] == list(range(13))
     again.close()
+
+
+def test_resuming_an_episode_whose_last_step_ended_it_finishes_it(sessions):
+    session = TeleopSession(sessions, "cora", CONFIG)
+    session.new_scene(6)
+    episode_id = session.start("success").episode_id
+    session.act(dz=-0.04)
+    session.runner.step(Action(0.0, 0.0, 0.0, 0, 1))  # the terminal step is stored, then the tab dies
+    session.close()
+    episode, steps, _ = stored(sessions, episode_id)
+    assert episode.status == "incomplete" and len(steps) == 2 and steps[-1].terminate == 1
+
+    view = TeleopSession(sessions, "cora", CONFIG).resume(episode_id)
+    assert view.ended and not view.recording and "had already ended at step 2" in view.message
+    episode, steps, _ = stored(sessions, episode_id)
+    assert episode.status == "complete" and len(steps) == 2, "finished, with no step added"
+    assert episode.success is False and episode.operator_success is None and episode.conforms is not None
 
 
 def test_the_cockpit_stores_what_collection_stores_for_the_same_play(sessions):
