@@ -6,13 +6,14 @@ differ."""
 
 from __future__ import annotations
 
-from datetime import datetime, timezone
+from datetime import datetime
 from typing import Annotated, Any, Literal
 
 from pydantic import (AfterValidator, AliasPath, BaseModel, ConfigDict, Field, PlainSerializer, StrictBool,
                       model_validator)
 
-from app.db.models import EPISODE_STATUSES, JOB_KINDS, JOB_STATUSES, LABEL_SOURCES, ROLES, SPLITS, Dataset, Job
+from app.db.models import (EPISODE_STATUSES, JOB_KINDS, JOB_STATUSES, LABEL_SOURCES, ROLES, SPLITS, Dataset, Job,
+                           as_utc)
 from vbt_core.study.plan import SCALES
 
 MAX_ID = 2**31 - 1  # row ids are 32-bit in the store (app/api/deps.py)
@@ -24,11 +25,6 @@ Split = Literal[*SPLITS]
 JobKind = Literal[*JOB_KINDS]
 JobStatus = Literal[*JOB_STATUSES]
 LabelSource = Literal[*LABEL_SOURCES]
-
-
-def as_utc(moment: datetime) -> datetime:
-    """SQLite hands back naive datetimes (stored as UTC), PostgreSQL aware ones: all leave aware, in UTC."""
-    return moment.replace(tzinfo=timezone.utc) if moment.tzinfo is None else moment.astimezone(timezone.utc)
 
 
 # Every timestamp shown: ISO 8601 in UTC, with its offset ("+00:00").

@@ -8,7 +8,7 @@ from datetime import timedelta
 from sqlalchemy import delete, func, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
-from app.db.models import Job, Worker, utcnow
+from app.db.models import Job, Worker, as_utc, utcnow
 
 
 def register(sessions: sessionmaker[Session], tag: str, kinds: list[str]) -> None:
@@ -36,9 +36,5 @@ def worker_report(session: Session, timeout_s: float) -> dict:
     queued = dict(session.execute(select(Job.kind, func.count()).where(Job.status == "queued").group_by(Job.kind)).all())
     taken = {kind for worker in live for kind in worker.kinds}
     return {"workers": [{"tag": w.tag, "kinds": w.kinds, "job_id": w.job_id,
-                         "heartbeat_age_s": round((now - _aware(w.heartbeat_at)).total_seconds(), 1)} for w in live],
+                         "heartbeat_age_s": round((now - as_utc(w.heartbeat_at)).total_seconds(), 1)} for w in live],
             "queued": sum(queued.values()), "unserved": sorted(k for k in queued if k not in taken)}
-
-
-def _aware(moment):
-    return moment if moment.tzinfo is not None else moment.replace(tzinfo=utcnow().tzinfo)

@@ -160,20 +160,19 @@ class Study:
         own share of the cores: on 2 cores, two one-thread runs side by side made 1.48x the
         grad steps per second of one run on both (bench/seeds.py; jax.vmap over seeds made
         0.55x: XLA's CPU convolutions batched over parameters are grouped convolutions)."""
-        runs = [(kind, algo, s) for kind, algo in GRID for s in range(self.scale.seeds)
-                if f"{kind}/{algo}/{s}" not in self.state["checkpoints"]]
-        runs.sort(key=lambda run: not ALGORITHMS[run[1]].learns_q)  # the long runs first
+        grid, done = [(kind, algo, s) for kind, algo in GRID for s in range(self.scale.seeds)], self.state["checkpoints"]
+        key = "{}/{}/{}".format
+        runs = sorted((run for run in grid if key(*run) not in done),
+                      key=lambda run: not ALGORITHMS[run[1]].learns_q)  # the long runs first
         total = len(runs)
         with _pool(min(self.workers, max(1, total)), threads=max(1, (os.cpu_count() or 1) // self.workers)) as pool:
             futures = {pool.submit(train_run, self.database_url, self.data_dir, self.state["datasets"][kind],
-                                   self.train_config(algo, s)): f"{kind}/{algo}/{s}" for kind, algo, s in runs}
+                                   self.train_config(algo, s)): key(kind, algo, s) for kind, algo, s in runs}
             for i, future in enumerate(as_completed(futures)):
-                self.state["checkpoints"][futures[future]] = future.result()
+                done[futures[future]] = future.result()
                 self._save_state()
                 self.on_progress("train", (i + 1) / total, f"{futures[future]} trained ({i + 1} of {total})")
-        # GRID order, whatever order the runs finished in
-        order = [f"{kind}/{algo}/{s}" for kind, algo in GRID for s in range(self.scale.seeds)]
-        self.state["checkpoints"] = {k: self.state["checkpoints"][k] for k in order}
+        self.state["checkpoints"] = {key(*run): done[key(*run)] for run in grid}  # GRID order, however they finished
 
     def train_config(self, algo: str, seed_index: int):
         return train_config({"algo": algo, "steps": self.scale.grad_steps, "preset": self.scale.preset,
