@@ -30,15 +30,18 @@ async function showUsers() {
 }
 
 // A new token (the old one dies at once) or none at all (the user is disabled until a new one).
+// The table is redrawn before the message shows, so the message means the table is current.
 async function tokenAction(name, method) {
+  let message;
   try {
     const body = await api(`/users/${encodeURIComponent(name)}/token`, { method });
-    $("new-token").textContent = method === "POST" ? `New token for ${name} (shown once; the old one no longer works): ${body.token}`
+    message = method === "POST" ? `New token for ${name} (shown once; the old one no longer works): ${body.token}`
       : `Revoked ${name}'s token: they are disabled until given a new one.`;
   } catch (error) {
-    $("new-token").textContent = `Could not change ${name}'s token: ${error.message}`;
+    message = `Could not change ${name}'s token: ${error.message}`;
   }
   await showUsers();
+  $("new-token").textContent = message;
 }
 
 async function showEpisodes() {
@@ -55,9 +58,9 @@ $("add-user").addEventListener("submit", async (event) => {
     const user = await api("/users", {
       method: "POST", body: JSON.stringify({ name: $("new-name").value, role: $("new-role").value }),
     });
-    $("new-token").textContent = `Token for ${user.name} (shown once): ${user.token}`;
     $("new-name").value = "";
     await showUsers();
+    $("new-token").textContent = `Token for ${user.name} (shown once): ${user.token}`;
   } catch (error) {
     $("new-token").textContent = `Could not add: ${error.message}`;
   }
