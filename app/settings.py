@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -32,6 +33,8 @@ class Settings(BaseSettings):
     # Labels come from labelers. Operators may vote too (never on their own episodes) only if
     # this is set; admins and researchers never: they see how each episode was made.
     operators_vote: bool = False
+    # The side every frame a labeler sees is resampled to, whatever camera size recorded it.
+    label_frame_size: int = Field(96, ge=16, le=512)
     # Set by `vbt serve` for the worker it starts: the worker stops when serve is gone.
     worker_parent_pid: int | None = None
 

@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 import urllib.error
+import urllib.parse
 import urllib.request
 from dataclasses import dataclass
 from pathlib import Path
@@ -57,6 +58,24 @@ class LiveServer:
         status, body = self.request("POST", "/api/users", self.admin_token, {"name": name, "role": role})
         assert status == 201, body
         return body["token"]
+
+    def serve_label(self, token: str, key: str) -> bool:
+        """Ask `token`'s labeling queue until it serves the item `key` (which leases it to
+        them), skipping the others; False if the queue ran out first or refused them (403)."""
+        skipped: list[str] = []
+        while True:
+            query = urllib.parse.urlencode([("skip", k) for k in skipped])
+            status, body = self.request("GET", f"/api/labels/next?{query}", token)
+            assert status in (200, 403), body
+            if status == 403 or body["item"] is None:
+                return False
+            if body["item"]["key"] == key:
+                return True
+            skipped.append(body["item"]["key"])
+
+    def vote(self, token: str, key: str, success: bool, method: str = "POST"):
+        """(status, body) of a vote on the item `key`."""
+        return self.request(method, f"/api/labels/{key}/vote", token, {"success": success})
 
     def stop(self) -> None:
         """SIGTERM (serve stops its worker and cockpit), then SIGKILL if it hangs."""

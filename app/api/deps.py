@@ -19,6 +19,10 @@ bearer = HTTPBearer(auto_error=False)
 # rather than sent to the database to overflow.
 DbId = Annotated[int, Path(ge=1, le=MAX_ID, description="a row id")]
 QueryId = Annotated[int, Field(ge=1, le=MAX_ID)]
+# A labeling queue item's opaque key (app.db.label_queue): what labelers know episodes by.
+LABEL_KEY = r"^[A-Za-z0-9_-]{1,32}$"
+LabelKey = Annotated[str, Path(pattern=LABEL_KEY, description="a labeling queue item's key")]
+QueryLabelKey = Annotated[str, Field(pattern=LABEL_KEY)]
 
 
 def get_db(request: Request) -> Iterator[Session]:

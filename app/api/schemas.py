@@ -160,7 +160,7 @@ class FrameImages(BaseModel):
 
 
 class LabelItem(BaseModel):
-    episode_id: int
+    key: str = Field(description="the item's opaque key: vote on it, skip it")
     final: FrameImages
     recent: list[FrameImages] = Field(description="frames before the final one, nearest first")
 
@@ -172,7 +172,7 @@ class LabelNext(BaseModel):
 
 
 class VoteOut(BaseModel):
-    episode_id: int
+    key: str
     success: bool
     tally: Tally
 

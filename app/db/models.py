@@ -232,6 +232,19 @@ class LabelRequest(Base):
     decided_at: Mapped[datetime | None]
 
 
+class LabelLease(Base):
+    """A queue item served to a labeler: the only items they may see frames of or vote on, so
+    a key passed on by someone else (or guessed) gets them nothing (migration 0009)."""
+
+    __tablename__ = "label_leases"
+    __table_args__ = (UniqueConstraint("request_id", "labeler_id"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    request_id: Mapped[int] = mapped_column(ForeignKey("label_requests.id", ondelete="CASCADE"))
+    labeler_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"), index=True)
+    served_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
 class Vote(Base):
     """A labeler's current vote on an episode's final frames."""
 

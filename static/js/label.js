@@ -3,10 +3,10 @@
 // or what anyone else voted: the API does not send it.
 import { $, api, image, login, setImage } from "./api.js";
 
-let current = null; // {episode_id, final, recent}
+let current = null; // {key, final, recent}: the key is all the API says of an episode
 let skipped = [];
 let busy = false;
-let lastVote = null; // {episode_id, success}: C turns it around while the episode is undecided
+let lastVote = null; // {key, success}: C turns it around while the episode is undecided
 
 function showTally(tally, remaining) {
   $("tally-votes").textContent = tally.votes;
@@ -17,7 +17,7 @@ function showTally(tally, remaining) {
 
 async function load() {
   $("queue").dataset.ready = "false";
-  const query = skipped.map((id) => `skip=${id}`).join("&");
+  const query = skipped.map((key) => `skip=${encodeURIComponent(key)}`).join("&");
   const next = await api(`/labels/next${query ? `?${query}` : ""}`);
   showTally(next.tally, next.remaining);
   current = next.item;
@@ -57,10 +57,10 @@ function showLastVote() {
 const vote = (success) => act(async () => {
   if (!current) return;
   try {
-    await api(`/episodes/${current.episode_id}/votes`, { method: "POST", body: JSON.stringify({ success }) });
-    lastVote = { episode_id: current.episode_id, success };
+    await api(`/labels/${current.key}/vote`, { method: "POST", body: JSON.stringify({ success }) });
+    lastVote = { key: current.key, success };
   } catch (error) {
-    if (error.status !== 409) throw error; // 409: decided by others meanwhile; just move on
+    if (error.status !== 404) throw error; // 404: no longer open (decided by others meanwhile); move on
     lastVote = null;
   }
   showLastVote();
@@ -70,10 +70,10 @@ const changeVote = () => act(async () => {
   if (!lastVote) return;
   const success = !lastVote.success;
   try {
-    await api(`/episodes/${lastVote.episode_id}/votes`, { method: "PUT", body: JSON.stringify({ success }) });
+    await api(`/labels/${lastVote.key}/vote`, { method: "PUT", body: JSON.stringify({ success }) });
     lastVote = { ...lastVote, success };
   } catch (error) {
-    if (error.status !== 409) throw error;
+    if (error.status !== 404) throw error;
     lastVote = null;
     throw new Error("That episode has been decided meanwhile: its votes are final.");
   } finally {
@@ -81,7 +81,7 @@ const changeVote = () => act(async () => {
   }
 });
 
-const skip = () => act(async () => { if (current) skipped.push(current.episode_id); });
+const skip = () => act(async () => { if (current) skipped.push(current.key); });
 const review = () => act(async () => { skipped = []; });
 
 async function showRecent() {

@@ -44,7 +44,7 @@ def test_labeler_votes_with_the_keyboard(browser, live_server, store):
     page = log_in(browser, live_server, "/label.html", token)
     wait_ready(page, 0, 3)
     images = shown_images(page)
-    assert len(images) == 2 and all(src.startswith("blob:") and width == 8 for src, width in images)
+    assert len(images) == 2 and all(src.startswith("blob:") and width == 96 for src, width in images)  # stored 8x8
     text = page.locator("body").inner_text()
     assert "coverage" not in text and "hidden-op" not in text
 
@@ -81,7 +81,8 @@ def split_vote(live_server, store, prefix, success, votes):
     episode_id = store.record(success=success)
     for i, vote in enumerate(votes):
         voter = live_server.add_user(f"{prefix}{i}", "labeler")
-        assert live_server.request("POST", f"/api/episodes/{episode_id}/votes", voter, {"success": vote})[0] == 201
+        key = store.key(episode_id)
+        assert live_server.serve_label(voter, key) and live_server.vote(voter, key, vote)[0] == 201
     return episode_id
 
 

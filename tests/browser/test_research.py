@@ -103,6 +103,6 @@ def test_train_from_the_page_then_inspect_values(browser, server):
     for i in range(3):
         voter = server.add_user(f"voter{i}", "labeler")
         while (item := server.request("GET", "/api/labels/next", voter)[1].get("item")) is not None:
-            assert server.request("POST", f"/api/episodes/{item['episode_id']}/votes", voter, {"success": False})[0] == 201
+            assert server.vote(voter, item["key"], False)[0] == 201
     page.wait_for_function("document.querySelector('#eval-rows tr td:nth-child(9)').textContent === '2'")
     assert page.text_content("#eval-rows tr td:nth-child(10)") == "0.0% ± 0.0"

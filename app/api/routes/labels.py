@@ -1,6 +1,7 @@
 """Labeling: the blinded queue and votes for labelers (and operators, on others' episodes);
 labels, quality figures and reopening for researchers and admins. The rules live in
-app.db.votes; these handlers map its refusals to 404 / 403 / 409."""
+app.db.votes. Voters know items by opaque key only, and every refusal they can meet is the same
+404 (a distinct "decided" or "yours" would leak what others did); admins get 404 / 409."""
 
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -8,7 +9,7 @@ from typing import Annotated, Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Path, Query, Response, status
 
-from app.api.deps import AdminUser, CurrentUser, DbId, QueryId, ResearcherUser, SessionDep
+from app.api.deps import AdminUser, CurrentUser, DbId, LabelKey, QueryLabelKey, ResearcherUser, SessionDep
 from app.api.schemas import (Disagreement, EpisodeLabel, FrameImages, LabelItem, LabelNext, LabelStats, ReopenIn,
                              Tally, VoteIn, VoteOut)
 from app.db import label_quality, label_queue, votes
@@ -28,8 +29,9 @@ def voter(user: CurrentUser) -> User:
 
 
 VoterUser = Annotated[User, Depends(voter)]
-REFUSAL_STATUS = {"missing": status.HTTP_404_NOT_FOUND, "own": status.HTTP_403_FORBIDDEN,
-                  "conflict": status.HTTP_409_CONFLICT}
+REFUSAL_STATUS = {"missing": status.HTTP_404_NOT_FOUND, "conflict": status.HTTP_409_CONFLICT}
+NOT_OPEN = ("label item: not open to you (ask /api/labels/next; an item can be voted on once, "
+            "changed until decided, and only once the queue has served it to you)")
 READERS = ("researcher", "admin")
 
 
@@ -48,48 +50,58 @@ def _images(key: str, back: int) -> FrameImages:
 
 @router.get("/labels/next", response_model=LabelNext)
 def next_episode(session: SessionDep, user: VoterUser,
-                 skip: list[QueryId] = Query(default=[], max_length=1000, description="episode ids skipped in this sitting")) -> LabelNext:
-    """One random episode the caller may still vote on (final frames only), their own tally."""
+                 skip: list[QueryLabelKey] = Query(default=[], max_length=1000,
+                                                   description="item keys skipped in this sitting")) -> LabelNext:
+    """One random item the caller may still vote on (final frames only), their own tally."""
     label_queue.refresh_queue(session)
     request = label_queue.next_request(session, user, skip)
+    session.commit()  # the lease
     item = None
     if request is not None:
-        recent = [_images(request.key, back)
-                  for back in range(1, label_queue.recent_count(session, request) + 1)]
-        item = LabelItem(episode_id=request.episode_id, final=_images(request.key, 0), recent=recent)
+        item = LabelItem(key=request.key, final=_images(request.key, 0),
+                         recent=[_images(request.key, back) for back in range(1, label_queue.RECENT_FRAMES + 1)])
     return LabelNext(item=item, remaining=label_queue.open_count(session, user),
                      tally=Tally(**votes.tally(session, user)))
 
 
 @router.get("/labels/frames/{key}/{back}/{camera}", response_class=Response,
             responses={200: {"content": {"image/png": {}}}})
-def frame(key: str, camera: Literal[*CAMERAS], session: SessionDep, user: CurrentUser,
+def frame(key: LabelKey, camera: Literal[*CAMERAS], session: SessionDep, user: CurrentUser,
           back: int = Path(ge=0, le=label_queue.RECENT_FRAMES, description="frames before the final one")) -> Response:
-    """A frame of a queued episode, for anyone but its own operator (researchers and admins
-    always); labelers learn keys only from the queue."""
-    png = label_queue.queued_frame_png(session, key, camera, back, viewer=None if user.role in READERS else user)
+    """A frame of a queued item, at the one size labelers see: researchers and admins any
+    item's, others only those the queue served them."""
+    png = label_queue.queued_frame_png(session, key, camera, back, get_settings().label_frame_size,
+                                       viewer=None if user.role in READERS else user)
     if png is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, "frame: not found")
     return Response(png, media_type="image/png", headers={"Cache-Control": "private, max-age=3600"})
 
 
-@router.post("/episodes/{episode_id}/votes", response_model=VoteOut, status_code=status.HTTP_201_CREATED)
-def vote(episode_id: DbId, body: VoteIn, session: SessionDep, user: VoterUser) -> VoteOut:
-    """Cast the caller's one vote; 409 if they voted already or three others have."""
+def _voting(session: SessionDep, key: str, user: User, cast, success: bool) -> VoteOut:
+    """`cast` (votes.cast_vote or change_vote) on the item leased to `user` under `key`."""
     label_queue.refresh_queue(session)
-    with _rules():
-        votes.cast_vote(session, episode_id, user, body.success)
+    request = label_queue.leased(session, key, user)
+    try:
+        if request is None:
+            raise votes.Refused("missing", NOT_OPEN)
+        vote = cast(session, request.episode_id, user, success)
+    except votes.Refused:
+        session.rollback()
+        raise HTTPException(status.HTTP_404_NOT_FOUND, NOT_OPEN) from None
     session.commit()
-    return VoteOut(episode_id=episode_id, success=body.success, tally=Tally(**votes.tally(session, user)))
+    return VoteOut(key=key, success=vote.success, tally=Tally(**votes.tally(session, user)))
 
 
-@router.put("/episodes/{episode_id}/votes", response_model=VoteOut)
-def change_vote(episode_id: DbId, body: VoteIn, session: SessionDep, user: VoterUser) -> VoteOut:
-    """Change the caller's vote; 409 once the episode is decided."""
-    with _rules():
-        votes.change_vote(session, episode_id, user, body.success)
-    session.commit()
-    return VoteOut(episode_id=episode_id, success=body.success, tally=Tally(**votes.tally(session, user)))
+@router.post("/labels/{key}/vote", response_model=VoteOut, status_code=status.HTTP_201_CREATED)
+def vote(key: LabelKey, body: VoteIn, session: SessionDep, user: VoterUser) -> VoteOut:
+    """Cast the caller's one vote on an item the queue served them."""
+    return _voting(session, key, user, votes.cast_vote, body.success)
+
+
+@router.put("/labels/{key}/vote", response_model=VoteOut)
+def change_vote(key: LabelKey, body: VoteIn, session: SessionDep, user: VoterUser) -> VoteOut:
+    """Change the caller's vote, until the item is decided."""
+    return _voting(session, key, user, votes.change_vote, body.success)
 
 
 @router.get("/episodes/{episode_id}/label", response_model=EpisodeLabel)

@@ -12,6 +12,7 @@ import numpy as np
 from PIL import Image
 from sqlalchemy import text
 
+from app.db.label_queue import refresh_queue
 from app.db.migrate import open_store
 from app.db.recorder import EpisodeRecorder
 from vbt_core.protocols.runner import StepRecord
@@ -58,6 +59,13 @@ class Store:
 
     def record(self, **kwargs) -> int:
         return record(self.sessions, **kwargs)[0]
+
+    def key(self, episode_id: int) -> str:
+        """The episode's labeling queue key (what labelers know it by), queueing it first as the
+        server's next request would."""
+        with self.sessions() as session:
+            refresh_queue(session)
+        return self.scalar("SELECT key FROM label_requests WHERE episode_id = :e", e=episode_id)
 
     def scalar(self, sql: str, **params):
         with self.sessions() as session:

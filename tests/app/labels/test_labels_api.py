@@ -1,7 +1,10 @@
-"""The labeling rules through a real `vbt serve`: majority for every 3-vote pattern, 409 / 403 /
-422, changes only before the decision (each kept in the audit trail), reopen by an admin, and
-blinding: labeler endpoints never say how an episode was made or what its ground truth is."""
+"""The labeling rules through a real `vbt serve`: majority for every 3-vote pattern, 403 / 422,
+changes only before the decision (each kept in the audit trail), reopen by an admin, and
+blinding: labeler endpoints never say how an episode was made, which episode it is, or what its
+ground truth is; voters reach only the items the queue served them, and every refusal they meet
+is the same 404."""
 
+import io
 import itertools
 import json
 import re
@@ -9,8 +12,10 @@ import urllib.request
 
 import pytest
 from label_helpers import frame_value, png_value
+from PIL import Image
 
 from app.db.label_quality import fleiss_kappa
+from app.db.label_queue import RECENT_FRAMES
 from tests.conftest import start_server
 
 PATTERNS = list(itertools.product([True, False], repeat=3))
@@ -33,8 +38,18 @@ def people(live_server):
     return {name: live_server.add_user(name, role) for name, role in names.items()}
 
 
-def vote(live_server, token, episode_id, success, method="POST"):
-    return live_server.request(method, f"/api/episodes/{episode_id}/votes", token, {"success": success})
+def vote(live_server, store, token, episode_id, success, method="POST"):
+    """A vote on the episode's item, which a POST first asks the voter's queue to serve."""
+    key = store.key(episode_id)
+    if method == "POST":
+        live_server.serve_label(token, key)
+    return live_server.vote(token, key, success, method)
+
+
+def refused(answer) -> bool:
+    """The one refusal a voter meets, whatever the reason."""
+    status, body = answer
+    return status == 404 and body["detail"].startswith("label item: not open to you")
 
 
 def label(live_server, people, episode_id):
@@ -54,7 +69,7 @@ def test_majority_for_every_three_vote_pattern(live_server, store, people):
     episodes = [store.record() for _ in PATTERNS]
     for episode_id, pattern in zip(episodes, PATTERNS):
         for i, (labeler, success) in enumerate(zip(("l1", "l2", "l3"), pattern)):
-            assert vote(live_server, people[labeler], episode_id, success)[0] == 201
+            assert vote(live_server, store, people[labeler], episode_id, success)[0] == 201
             got = label(live_server, people, episode_id)
             decided = i == 2
             assert got["decided"] is decided and got["votes"] == i + 1
@@ -65,37 +80,40 @@ def test_majority_for_every_three_vote_pattern(live_server, store, people):
 def test_second_vote_own_episode_and_bad_bodies(live_server, store, people):
     episode_id = store.record()
     own = store.record(operator="op-own")
-    assert vote(live_server, people["l1"], episode_id, True)[0] == 201
-    status, body = vote(live_server, people["l1"], episode_id, False)
-    assert status == 409 and "PUT" in body["detail"]
-    status, body = vote(live_server, people["op-own"], own, True)
-    assert status == 403 and "own" in body["detail"]
-    assert vote(live_server, people["op-own"], episode_id, True)[0] == 201, "operators vote on others' episodes"
-    assert vote(live_server, people["res"], episode_id, True)[0] == 403, "researchers are not blinded"
-    status, body = vote(live_server, live_server.admin_token, episode_id, True)
+    assert vote(live_server, store, people["l1"], episode_id, True)[0] == 201
+    assert refused(vote(live_server, store, people["l1"], episode_id, False)), "one vote; PUT changes it"
+    assert refused(vote(live_server, store, people["op-own"], own, True)), "never served one's own episode"
+    assert vote(live_server, store, people["op-own"], episode_id, True)[0] == 201, "operators vote on others' episodes"
+    assert vote(live_server, store, people["res"], episode_id, True)[0] == 403, "researchers are not blinded"
+    status, body = vote(live_server, store, live_server.admin_token, episode_id, True)
     assert status == 403 and "may not vote" in body["detail"], "admins see protocols and A/B assignments"
     assert live_server.request("GET", "/api/labels/next", live_server.admin_token)[0] == 403
-    assert vote(live_server, people["l2"], 10**6, True)[0] == 404
+    assert refused(live_server.vote(people["l2"], "no-such-key", True))
+    key = store.key(episode_id)
+    assert refused(live_server.vote(people["l2"], key, True)), "a key the queue never served l2 (l1 passed it on)"
+    assert live_server.request("GET", f"/api/labels/frames/{key}/0/wrist", people["l2"])[0] == 404
+    assert live_server.vote(people["l2"], "not.a.key", True)[0] == 422, "keys are [A-Za-z0-9_-]"
+    assert live_server.serve_label(people["l2"], key)
     for body, field in [({"success": "maybe"}, "success"), ({}, "success"), ({"success": 1}, "success"),
                         ({"success": True, "extra": 1}, "extra")]:
-        status, answer = live_server.request("POST", f"/api/episodes/{episode_id}/votes", people["l2"], body)
+        status, answer = live_server.request("POST", f"/api/labels/{key}/vote", people["l2"], body)
         assert status == 422 and answer["errors"][0]["loc"][-1] == field and field in answer["detail"], answer
+    status, answer = live_server.request("GET", "/api/labels/next?skip=bad%20key", people["l2"])
+    assert status == 422 and answer["errors"][0]["loc"][:2] == ["query", "skip"], answer
     assert label(live_server, people, episode_id)["votes"] == 2, "bad requests change nothing"
 
 
 def test_change_only_before_decided_and_every_change_is_audited(live_server, store, people):
     episode_id = store.record()
-    assert vote(live_server, people["l1"], episode_id, True, "PUT")[0] == 404, "nothing to change yet"
-    assert vote(live_server, people["l1"], episode_id, True)[0] == 201
-    status, body = vote(live_server, people["l1"], episode_id, False, "PUT")
+    assert vote(live_server, store, people["l1"], episode_id, True, "PUT")[0] == 404, "nothing to change yet"
+    assert vote(live_server, store, people["l1"], episode_id, True)[0] == 201
+    status, body = vote(live_server, store, people["l1"], episode_id, False, "PUT")
     assert status == 200 and body["success"] is False
-    assert vote(live_server, people["l2"], episode_id, False)[0] == 201
-    assert vote(live_server, people["l3"], episode_id, True)[0] == 201
+    assert vote(live_server, store, people["l2"], episode_id, False)[0] == 201
+    assert vote(live_server, store, people["l3"], episode_id, True)[0] == 201
     assert label(live_server, people, episode_id)["success"] is False
-    status, body = vote(live_server, people["l1"], episode_id, True, "PUT")
-    assert status == 409 and "decided" in body["detail"]
-    status, body = vote(live_server, people["l4"], episode_id, True)
-    assert status == 409, "never a fourth vote"
+    assert refused(vote(live_server, store, people["l1"], episode_id, True, "PUT")), "decided: final"
+    assert refused(vote(live_server, store, people["l4"], episode_id, True)), "never a fourth vote"
     trail = store.rows("SELECT u.name, e.action, e.success FROM vote_events e JOIN users u ON u.id = e.labeler_id "
                        "WHERE e.episode_id = :e ORDER BY e.id", e=episode_id)
     assert [tuple(r) for r in trail] == [("l1", "cast", True), ("l1", "changed", False), ("l2", "cast", False),
@@ -105,7 +123,7 @@ def test_change_only_before_decided_and_every_change_is_audited(live_server, sto
 def test_admin_reopens_for_three_new_votes(live_server, store, people):
     episode_id = store.record()
     for labeler in ("l1", "l2", "l3"):
-        vote(live_server, people[labeler], episode_id, True)
+        vote(live_server, store, people[labeler], episode_id, True)
     path = f"/api/episodes/{episode_id}/label/reopen"
     assert live_server.request("POST", path, people["res"], {"reason": "blurry"})[0] == 403
     status, body = live_server.request("POST", path, live_server.admin_token, {"reason": ""})
@@ -114,9 +132,9 @@ def test_admin_reopens_for_three_new_votes(live_server, store, people):
     assert status == 200 and body == {"episode_id": episode_id, "decided": False, "success": None, "votes": 0,
                                       "success_votes": 0, "round": 2}
     for labeler in ("l1", "l4", "l2"):
-        assert vote(live_server, people[labeler], episode_id, False)[0] == 201
+        assert vote(live_server, store, people[labeler], episode_id, False)[0] == 201
     assert label(live_server, people, episode_id)["success"] is False
-    assert vote(live_server, people["l3"], episode_id, False)[0] == 409
+    assert refused(vote(live_server, store, people["l3"], episode_id, False))
     withdrawn = store.rows("SELECT success, round, reason FROM vote_events WHERE episode_id = :e "
                            "AND action = 'withdrawn'", e=episode_id)
     assert [tuple(r) for r in withdrawn] == [(True, 1, "blurry frames")] * 3
@@ -125,18 +143,25 @@ def test_admin_reopens_for_three_new_votes(live_server, store, people):
 # Exactly what a labeler may receive; anything else (protocol, operator, policy, seed, length,
 # ground truth, others' votes) would be a leak.
 NEXT_KEYS = {"item", "remaining", "tally"}
-ITEM_KEYS = {"episode_id", "final", "recent"}
+ITEM_KEYS = {"key", "final", "recent"}
 TALLY_KEYS = {"votes", "success", "failure"}
-VOTE_KEYS = {"episode_id", "success", "tally"}
+VOTE_KEYS = {"key", "success", "tally"}
 URL = re.compile(r"/api/labels/frames/[A-Za-z0-9_-]{24}/[0-4]/(wrist|overhead)")
+
+
+def png_size(png: bytes) -> tuple[int, int]:
+    return Image.open(io.BytesIO(png)).size
 
 
 def test_labeler_endpoints_are_blinded(live_server, store, people):
     blinder = live_server.add_user("blind", "labeler")
     num_steps = 7
     episode_id = store.record(protocol="coverage", operator="secret-operator", success=True, num_steps=num_steps)
-    seed = store.scalar("SELECT seed FROM episodes WHERE id = :e", e=episode_id)
-    seen = []
+    short_id = store.record(num_steps=2)  # fewer steps than recent frames: the first one repeats
+    seed, short_seed = (store.scalar("SELECT seed FROM episodes WHERE id = :e", e=e) for e in (episode_id, short_id))
+    keys = {store.key(episode_id): episode_id, store.key(short_id): short_id}
+    value = lambda url: png_value(get_png(live_server, blinder, url))  # noqa: E731
+    seen, served = [], set()
     while True:
         status, body = live_server.request("GET", "/api/labels/next", blinder)
         assert status == 200 and set(body) == NEXT_KEYS and set(body["tally"]) == TALLY_KEYS
@@ -144,22 +169,26 @@ def test_labeler_endpoints_are_blinded(live_server, store, people):
         if body["item"] is None:
             break
         item = body["item"]
-        assert set(item) == ITEM_KEYS
+        assert set(item) == ITEM_KEYS and len(item["recent"]) == RECENT_FRAMES, "always the same count"
         urls = [item["final"]["wrist"], item["final"]["overhead"]] + [u for f in item["recent"] for u in f.values()]
         assert all(URL.fullmatch(url) for url in urls), "a random key and 0..4 back from the end, nothing else"
-        if item["episode_id"] == episode_id:  # the final frame (and the one two before) of this episode
-            value = lambda url: png_value(get_png(live_server, blinder, url))  # noqa: E731
+        assert png_size(get_png(live_server, blinder, item["final"]["wrist"])) == (96, 96), "one size (stored 8x8)"
+        if keys.get(item["key"]) == episode_id:  # the final frame (and the one two before) of this episode
             assert value(item["final"]["wrist"]) == frame_value(seed, num_steps)
             assert 255 - value(item["final"]["overhead"]) == frame_value(seed, num_steps)
             assert value(item["recent"][1]["wrist"]) == frame_value(seed, num_steps - 2)
-        status, answer = vote(live_server, blinder, item["episode_id"], False)
+        if keys.get(item["key"]) == short_id:
+            assert [value(f["wrist"]) for f in item["recent"]] == [frame_value(short_seed, i) for i in (1, 0, 0, 0)]
+        served.add(keys.get(item["key"]))
+        status, answer = live_server.vote(blinder, item["key"], False)
         seen.append(answer)
         assert status == 201 and set(answer) == VOTE_KEYS and set(answer["tally"]) == TALLY_KEYS
-    assert any(b.get("item") and b["item"]["episode_id"] == episode_id for b in seen)
-    status, answer = vote(live_server, blinder, episode_id, True, "PUT")
+    assert {episode_id, short_id} <= served
+    status, answer = vote(live_server, store, blinder, episode_id, True, "PUT")
     seen.append(answer)
     text = json.dumps(seen)
-    for secret in ("coverage", "secret-operator", "protocol", "operator", "policy", "seed", "lift", "simulator"):
+    for secret in ("coverage", "secret-operator", "protocol", "operator", "policy", "seed", "lift", "simulator",
+                   "episode"):
         assert secret not in text
     for path in (f"/api/episodes/{episode_id}", f"/api/episodes/{episode_id}/label", "/api/labels/stats",
                  "/api/labels/disagreements", "/api/episodes"):
@@ -168,15 +197,15 @@ def test_labeler_endpoints_are_blinded(live_server, store, people):
 
 def test_operator_never_sees_own_frames_and_keys_are_needed(live_server, store, people):
     own = store.record(operator="op-own")
+    key = store.key(own)
     while True:
         status, body = live_server.request("GET", "/api/labels/next", people["op-own"])
         if body["item"] is None:
             break
-        assert body["item"]["episode_id"] != own
-        assert vote(live_server, people["op-own"], body["item"]["episode_id"], True)[0] == 201
+        assert body["item"]["key"] != key
+        assert live_server.vote(people["op-own"], body["item"]["key"], True)[0] == 201
     assert live_server.request("GET", "/api/labels/frames/not-a-key/0/wrist", people["l1"])[0] == 404
     assert live_server.request("GET", "/api/labels/frames/not-a-key/9/wrist", people["l1"])[0] == 422
-    key = store.scalar("SELECT key FROM label_requests WHERE episode_id = :e", e=own)
     assert live_server.request("GET", f"/api/labels/frames/{key}/0/wrist", people["op-own"])[0] == 404
     assert live_server.request("GET", f"/api/labels/frames/{key}/0/wrist")[0] == 401
     seed, steps = store.rows("SELECT seed, num_steps FROM episodes WHERE id = :e", e=own)[0]
@@ -191,12 +220,12 @@ def test_tally_skip_and_stats(live_server, store, people):
     status, first = live_server.request("GET", "/api/labels/next", fresh)
     remaining = first["remaining"]
     assert first["tally"] == {"votes": 0, "success": 0, "failure": 0} and remaining >= 2
-    skip = first["item"]["episode_id"]
+    skip = first["item"]["key"]
     status, second = live_server.request("GET", f"/api/labels/next?skip={skip}", fresh)
-    assert second["item"]["episode_id"] != skip and second["remaining"] == remaining
+    assert second["item"]["key"] != skip and second["remaining"] == remaining
     for episode_id, votes in ((split_id, (True, True, False)), (unanimous_id, (False, False, False))):
         for token, success in zip((people["l1"], people["l2"], fresh), votes):
-            assert vote(live_server, token, episode_id, success)[0] == 201
+            assert vote(live_server, store, token, episode_id, success)[0] == 201
     status, third = live_server.request("GET", "/api/labels/next", fresh)
     assert third["tally"] == {"votes": 2, "success": 0, "failure": 2} and third["remaining"] == remaining - 2
     status, stats = live_server.request("GET", "/api/labels/stats", people["res"])

@@ -14,14 +14,14 @@ from sqlalchemy import select
 
 from app.db.loading import load_transitions
 from app.db.migrate import open_store
-from app.db.models import Checkpoint, Dataset, DatasetEpisode, Episode, EvaluationEpisode
+from app.db.models import Checkpoint, Dataset, DatasetEpisode, Episode, EvaluationEpisode, LabelRequest
 from tests.app.worker.seed import seed_store, train_params, vbt
 from tests.conftest import server_env, start_server
 from vbt_core.learn import load_model
 from vbt_core.learn.analysis import KEY_KINDS, batch_values
 
 # What a labeler's queue may say, and nothing else (as tests/app/labels/test_labels_api.py).
-NEXT_KEYS, ITEM_KEYS, TALLY_KEYS = {"item", "remaining", "tally"}, {"episode_id", "final", "recent"}, \
+NEXT_KEYS, ITEM_KEYS, TALLY_KEYS = {"item", "remaining", "tally"}, {"key", "final", "recent"}, \
     {"votes", "success", "failure"}
 
 
@@ -200,10 +200,10 @@ def test_ab_evaluation_is_blinded_and_scored(server):
             if body["item"] is None:
                 break
             assert set(body["item"]) == ITEM_KEYS, body["item"]
-            episode = body["item"]["episode_id"]
+            with open_store(server.database_url)() as session:  # what the labeler never learns
+                episode = session.scalar(select(LabelRequest.episode_id).where(LabelRequest.key == body["item"]["key"]))
             assert server.request("GET", f"/api/episodes/{episode}", voter)[0] in (403, 404)
-            assert server.request("POST", f"/api/episodes/{episode}/votes", voter,
-                                  {"success": verdict.get(episode, True)})[0] == 201
+            assert server.vote(voter, body["item"]["key"], verdict.get(episode, True))[0] == 201
     assert server.request("GET", f"/api/evaluations/{job['id']}", voters[0])[0] == 403
     results = server.request("GET", f"/api/evaluations/{job['id']}", server.researcher)[1]["results"]
     assert sum(r["labeled"] for r in results) == 4
