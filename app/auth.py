@@ -14,6 +14,7 @@ from pathlib import Path
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from app.db import audit
 from app.db.engine import private_dir
 from app.db.models import ROLES, SYSTEM_ACCOUNTS, User
 
@@ -29,8 +30,9 @@ def hash_token(token: str) -> str:
     return hashlib.sha256(token.encode()).hexdigest()
 
 
-def add_user(session: Session, name: str, role: str) -> str:
-    """Create a user and return their token (the only time it exists in clear)."""
+def add_user(session: Session, name: str, role: str, by: User | None = None) -> str:
+    """Create a user and return their token (the only time it exists in clear); audited as
+    `by`'s (None: the command line, or the first start's admin)."""
     if role not in ROLES:
         raise ValueError(f"role: expected one of {', '.join(ROLES)}, got {role!r}")
     if not name or len(name) > 64 or not name.replace("-", "").replace("_", "").replace(".", "").isalnum():
@@ -42,6 +44,7 @@ def add_user(session: Session, name: str, role: str) -> str:
     token = new_token()
     session.add(User(name=name, role=role, token_hash=hash_token(token)))
     session.flush()
+    audit.record(session, by, "user_created", name, role=role)
     return token
 
 
@@ -54,18 +57,20 @@ def _person(session: Session, name: str) -> User:
     return user
 
 
-def rotate_token(session: Session, name: str) -> str:
+def rotate_token(session: Session, name: str, by: User | None = None) -> str:
     """A new token for `name`, returned once; the old one is refused from the next request on."""
     user, token = _person(session, name), new_token()
     user.token_hash = hash_token(token)
     session.flush()
+    audit.record(session, by, "token_rotated", name)
     return token
 
 
-def revoke_token(session: Session, name: str) -> None:
+def revoke_token(session: Session, name: str, by: User | None = None) -> None:
     """No token of `name`'s works any more (the user is disabled) until one is rotated in."""
     _person(session, name).token_hash = None
     session.flush()
+    audit.record(session, by, "token_revoked", name)
 
 
 def authenticate(session: Session, token: str | None) -> User | None:

@@ -9,7 +9,7 @@ from fastapi.staticfiles import StaticFiles
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.api import errors
-from app.api.routes import checkpoints, datasets, episodes, evaluations, health, jobs, labels, research, users
+from app.api.routes import audit, checkpoints, datasets, episodes, evaluations, health, jobs, labels, research, users
 
 STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
 
@@ -19,7 +19,7 @@ def create_app(sessions: sessionmaker[Session], cockpit_url: str = "") -> FastAP
     errors.install(app)
     app.state.sessions = sessions
     app.state.cockpit_url = cockpit_url
-    for module in (health, users, episodes, labels, datasets, jobs, checkpoints, evaluations, research):
+    for module in (health, users, audit, episodes, labels, datasets, jobs, checkpoints, evaluations, research):
         app.include_router(module.router, prefix="/api")
 
     @app.get("/api/config", tags=["health"])

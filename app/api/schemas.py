@@ -41,6 +41,15 @@ class UserOut(BaseModel):
     system: bool = Field(description="the product's own account (scripted operator, evaluator): no token")
 
 
+class AuditOut(BaseModel):
+    id: int
+    at: UTCDatetime
+    actor: str | None = Field(description="the admin or researcher who acted; null: the command line")
+    action: str
+    target: str = Field(description="what was acted on: a user's name, 'episode N', 'job N'")
+    detail: dict[str, Any]
+
+
 class UserToken(BaseModel):
     name: str
     token: str = Field(description="shown only now; the user's previous token no longer works")

@@ -19,7 +19,8 @@ from datetime import datetime, timedelta
 from sqlalchemy import and_, func, or_, select, update
 from sqlalchemy.orm import Session, defer, sessionmaker
 
-from app.db.models import JOB_KINDS, Checkpoint, Job, utcnow
+from app.db import audit
+from app.db.models import JOB_KINDS, Checkpoint, Job, User, utcnow
 
 CLAIM_RETRIES = 5
 
@@ -101,13 +102,16 @@ def finish(sessions: sessionmaker[Session], job: Job, status: str, error: str | 
     return touch(sessions, job, **values)
 
 
-def cancel(session: Session, job_id: int) -> Job | None:
-    """Cancel a queued or running job (a running worker notices at its next write)."""
+def cancel(session: Session, job_id: int, by: User | None) -> Job | None:
+    """Cancel a queued or running job (a running worker notices at its next write); audited
+    when it was still live."""
     job = session.get(Job, job_id)
     if job is None:
         return None
-    session.execute(update(Job).where(Job.id == job_id, Job.status.in_(("queued", "running")))
-                    .values(status="cancelled", finished_at=utcnow()))
+    cancelled = session.execute(update(Job).where(Job.id == job_id, Job.status.in_(("queued", "running")))
+                                .values(status="cancelled", finished_at=utcnow())).rowcount
+    if cancelled:
+        audit.record(session, by, "job_cancelled", f"job {job_id}", kind=job.kind)
     session.flush()
     session.refresh(job)
     return job

@@ -279,6 +279,26 @@ class VoteEvent(Base):
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
 
 
+AUDIT_ACTIONS = ("user_created", "token_rotated", "token_revoked", "label_reopened", "job_cancelled")
+
+
+class AuditEvent(Base):
+    """Who changed who may do what, or withdrew work, and when: only ever appended to, read by
+    admins (migration 0010). `actor_id` None: the command line on the store's host."""
+
+    __tablename__ = "audit_events"
+    __table_args__ = (CheckConstraint(one_of("action", AUDIT_ACTIONS), name="action"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    actor_id: Mapped[int | None] = mapped_column(ForeignKey("users.id", ondelete="RESTRICT"))
+    action: Mapped[str] = mapped_column(String(32), index=True)
+    target: Mapped[str] = mapped_column(String(128))
+    detail: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+    actor: Mapped[User | None] = relationship(lazy="joined")
+
+
 # Jobs (migration 0003). The worker claims a queued job (or a running one whose heartbeat
 # expired) with one guarded UPDATE; `attempt` is bumped by each claim, and every later write
 # of the claimant is guarded by (worker, attempt), so a worker that lost its job (cancelled,

@@ -18,6 +18,7 @@ from sqlalchemy import case, delete, func, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
+from app.db import audit
 from app.db.models import (VOTES_PER_EPISODE, Dataset, DatasetEpisode, Episode, LabelRequest, User, Vote,
                            VoteEvent, utcnow)
 
@@ -151,7 +152,7 @@ def reopen(session: Session, episode_id: int, admin: User, reason: str) -> Label
     session.add_all(VoteEvent(episode_id=episode_id, labeler_id=v.labeler_id, actor_id=admin.id, action="withdrawn",
                               success=v.success, round=round_ - 1, reason=reason) for v in votes)
     session.execute(delete(Vote).where(Vote.episode_id == episode_id))
-    session.flush()
+    audit.record(session, admin, "label_reopened", f"episode {episode_id}", reason=reason, round=round_)
     return Label(episode_id, 0, 0, round_)
 
 

@@ -6,13 +6,24 @@ async function showHome(me) {
   $("cockpit-link").href = config.cockpit_url;
   if (me.role === "admin") {
     $("users").hidden = false;
+    $("audit").hidden = false;
     await showUsers();
   }
   if (me.role !== "labeler") await showEpisodes();
   else $("episodes").hidden = true;
 }
 
+async function showAudit() {
+  const events = await api("/audit?limit=50");
+  $("audit-rows").replaceChildren(...events.map((e) => row([
+    e.at.slice(0, 19).replace("T", " "), e.actor ?? "command line", e.action, e.target,
+    Object.entries(e.detail).map(([k, v]) => `${k}: ${v}`).join(", "),
+  ])));
+}
+
+// Users and the audit trail together: every change to one is a new line in the other.
 async function showUsers() {
+  await showAudit();
   const users = await api("/users");
   $("user-rows").replaceChildren(...users.map((u) => {
     const tr = row([u.id, u.name, u.role, u.system ? "system account" : u.active ? "active" : "revoked", ""]);

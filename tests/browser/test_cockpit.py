@@ -220,7 +220,7 @@ def test_every_control_does_what_it_says(pages, live_server):
     wait_for(lambda: rows(live_server, "SELECT status FROM episodes WHERE id = ?", third)[0][0] == "incomplete")
 
     page = open_cockpit(pages, live_server, token)
-    page.get_by_text(f"1 incomplete episode(s) of yours").wait_for()
+    page.get_by_text("1 incomplete episode(s) of yours").wait_for()
     page.locator("xpath=//*[normalize-space(text())='Incomplete episode']/following::input[1]").click()
     page.get_by_role("option", name=str(third)).click()
     page.get_by_role("button", name="Resume").click()

@@ -34,6 +34,9 @@ def test_lab_lead_logs_in_adds_users_and_sees_episodes(browser, live_server):
     page.get_by_text("Revoked ada's token").wait_for()
     assert live_server.request("GET", "/api/users/me", new)[0] == 401
     assert "revoked" in page.locator("#user-rows tr", has_text="ada").inner_text()
+    trail = page.locator("#audit-rows tr")
+    assert "admin\ttoken_revoked\tada" in trail.first.inner_text()  # newest first
+    assert trail.count() == 8  # admin (first start), five users added, ada's token rotated and revoked
     assert page.locator("#user-rows tr", has_text="scripted").get_by_role("button").count() == 0
     page.reload()  # the token is remembered
     page.get_by_text("admin (admin)").wait_for()

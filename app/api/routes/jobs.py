@@ -48,8 +48,8 @@ def get(job_id: DbId, session: SessionDep, _: ResearcherUser):
 
 
 @router.post("/{job_id}/cancel", response_model=JobOut)
-def cancel(job_id: DbId, session: SessionDep, _: ResearcherUser):
-    job = jobs.cancel(session, job_id)
+def cancel(job_id: DbId, session: SessionDep, user: ResearcherUser):
+    job = jobs.cancel(session, job_id, by=user)
     if job is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"job {job_id}: not found")
     session.commit()

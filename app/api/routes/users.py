@@ -20,9 +20,9 @@ def users(session: SessionDep, _: AdminUser) -> list[User]:
 
 
 @router.post("", response_model=UserCreated, status_code=status.HTTP_201_CREATED)
-def create_user(body: UserCreate, session: SessionDep, _: AdminUser) -> UserCreated:
+def create_user(body: UserCreate, session: SessionDep, admin: AdminUser) -> UserCreated:
     try:
-        token = add_user(session, body.name, body.role)
+        token = add_user(session, body.name, body.role, by=admin)
     except ValueError as error:
         raise HTTPException(status.HTTP_409_CONFLICT, str(error)) from None
     session.commit()
@@ -36,11 +36,11 @@ def _refuse(error: Exception) -> HTTPException:
 
 
 @router.post("/{name}/token", response_model=UserToken)
-def rotate(name: str, session: SessionDep, _: AdminUser) -> UserToken:
+def rotate(name: str, session: SessionDep, admin: AdminUser) -> UserToken:
     """A new token for the user, shown only now; their old one is refused from now on,
     in open cockpit tabs too."""
     try:
-        token = rotate_token(session, name)
+        token = rotate_token(session, name, by=admin)
     except (LookupError, ValueError) as error:
         raise _refuse(error) from None
     session.commit()
@@ -53,7 +53,7 @@ def revoke(name: str, session: SessionDep, admin: AdminUser) -> None:
     if name == admin.name:
         raise HTTPException(status.HTTP_409_CONFLICT, "name: you would lock yourself out; rotate your token instead")
     try:
-        revoke_token(session, name)
+        revoke_token(session, name, by=admin)
     except (LookupError, ValueError) as error:
         raise _refuse(error) from None
     session.commit()

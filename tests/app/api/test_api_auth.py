@@ -111,3 +111,25 @@ def test_admins_rotate_and_revoke_tokens_refused_from_the_next_request(live_serv
     assert live_server.request("DELETE", "/api/users/nobody/token", live_server.admin_token)[0] == 404
     status, body = live_server.request("DELETE", "/api/users/admin/token", live_server.admin_token)
     assert status == 409 and "lock yourself out" in body["detail"]
+
+
+def test_the_audit_trail_records_who_changed_users_and_withdrew_work(live_server):
+    researcher = live_server.add_user("aud-res", "researcher")
+    live_server.add_user("aud-op", "operator")
+    assert live_server.request("POST", "/api/users/aud-op/token", live_server.admin_token)[0] == 200
+    assert live_server.request("DELETE", "/api/users/aud-op/token", live_server.admin_token)[0] == 204
+    assert live_server.request("DELETE", "/api/users/nobody/token", live_server.admin_token)[0] == 404
+    assert live_server.vbt("users", "add", "aud-cli", "--role", "labeler").returncode == 0
+    status, trail = live_server.request("GET", "/api/audit?limit=500", live_server.admin_token)
+    assert status == 200
+    mine = [(e["actor"], e["action"], e["target"]) for e in trail if e["target"].startswith("aud-")]
+    assert mine == [(None, "user_created", "aud-cli"), ("admin", "token_revoked", "aud-op"),
+                    ("admin", "token_rotated", "aud-op"), ("admin", "user_created", "aud-op"),
+                    ("admin", "user_created", "aud-res")], "newest first; the refused revoke left nothing"
+    assert next(e for e in trail if e["target"] == "aud-res")["detail"] == {"role": "researcher"}
+    assert [e["id"] for e in trail] == sorted((e["id"] for e in trail), reverse=True)
+    page = live_server.request("GET", f"/api/audit?before={trail[1]['id']}&action=user_created", live_server.admin_token)[1]
+    assert page and all(e["id"] < trail[1]["id"] and e["action"] == "user_created" for e in page)
+    assert live_server.request("GET", "/api/audit", researcher)[0] == 403, "admins only"
+    status, body = live_server.request("GET", "/api/audit?action=deleted_everything", live_server.admin_token)
+    assert status == 422 and body["errors"][0]["loc"][-1] == "action"

@@ -138,6 +138,9 @@ def test_admin_reopens_for_three_new_votes(live_server, store, people):
     withdrawn = store.rows("SELECT success, round, reason FROM vote_events WHERE episode_id = :e "
                            "AND action = 'withdrawn'", e=episode_id)
     assert [tuple(r) for r in withdrawn] == [(True, 1, "blurry frames")] * 3
+    reopened = [e for e in live_server.request("GET", "/api/audit?action=label_reopened", live_server.admin_token)[1]
+                if e["target"] == f"episode {episode_id}"]
+    assert [(e["actor"], e["detail"]) for e in reopened] == [("admin", {"reason": "blurry frames", "round": 2})]
 
 
 # Exactly what a labeler may receive; anything else (protocol, operator, policy, seed, length,

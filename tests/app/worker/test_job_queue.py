@@ -12,7 +12,7 @@ import time
 import pytest
 from sqlalchemy import delete
 
-from app.db import jobs
+from app.db import audit, jobs
 from app.db.migrate import open_store
 from app.db.models import Job
 from app.settings import Settings
@@ -107,15 +107,18 @@ def test_expired_heartbeat_hands_the_job_over_and_the_old_claim_is_dead(sessions
 def test_cancel_queued_and_running(sessions):
     queued, running = add_jobs(sessions, 2)
     with sessions.begin() as session:
-        jobs.cancel(session, queued)
+        jobs.cancel(session, queued, by=None)
     claimed = jobs.claim(sessions, "w", 30)
     assert claimed.id == running  # the cancelled one is never claimed
     with sessions.begin() as session:
-        assert jobs.cancel(session, running).status == "cancelled"
+        assert jobs.cancel(session, running, by=None).status == "cancelled"
+        assert jobs.cancel(session, running, by=None).status == "cancelled"  # again: nothing to cancel
     assert not jobs.touch(sessions, claimed, progress=0.5)
     assert not jobs.finish(sessions, claimed, "done")
     with sessions() as session:
         assert session.get(Job, running).status == "cancelled"
+        trail = [(e.actor_id, e.action, e.target) for e in audit.events(session)]
+    assert trail == [(None, "job_cancelled", f"job {running}"), (None, "job_cancelled", f"job {queued}")]
 
 
 def test_a_failing_job_records_its_error(sessions, tmp_path):
