@@ -10,7 +10,7 @@ from datetime import datetime
 from typing import Annotated, Any, Literal
 
 from pydantic import (AfterValidator, AliasPath, BaseModel, ConfigDict, Field, PlainSerializer, StrictBool,
-                      model_validator)
+                      StringConstraints, model_validator)
 
 from app.db.models import (EPISODE_STATUSES, JOB_KINDS, JOB_STATUSES, LABEL_SOURCES, ROLES, SPLITS, Dataset, Job,
                            as_utc)
@@ -85,6 +85,14 @@ class EpisodeOut(BaseModel):
     started_at: UTCDatetime
     ended_at: UTCDatetime | None
     key_events: list[KeyEventOut]
+    trashed_at: UTCDatetime | None = Field(description="when it went to the trash; null: not in it")
+    trash_reason: str | None
+
+
+class TrashIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    reason: Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, max_length=255)] = Field(
+        description="why it goes to the trash (kept in the audit trail)")
 
 
 class DatasetOut(BaseModel):

@@ -51,10 +51,11 @@ def episode_labels(session: Session, episode_ids: Sequence[int], source: str) ->
 def usable_summaries(session: Session, protocols: Sequence[str], label_source: str,
                      operator: str | None = None) -> list[EpisodeSummary]:
     """Complete episodes of `protocols` (recorded by `operator`, if named) that have a label
-    under `label_source`; of the SUCCESSES_ONLY protocols, only conforming ones labelled success."""
+    under `label_source`; of the SUCCESSES_ONLY protocols, only conforming ones labelled success.
+    Never one in the trash."""
     query = (select(Episode.id, Episode.protocol, Episode.num_steps, Episode.conforms)
              .where(Episode.protocol.in_(list(protocols)), Episode.status.in_(USABLE_STATUSES),
-                    Episode.num_steps > 0))
+                    Episode.num_steps > 0, Episode.trashed_at.is_(None)))
     if operator is not None:
         query = query.join(User, User.id == Episode.operator_id).where(
             User.name == operator, User.system.is_(operator in SYSTEM_ACCOUNTS))

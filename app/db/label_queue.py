@@ -54,9 +54,11 @@ def refresh_queue(session: Session) -> None:
 
 
 def _open_to(user: User) -> Select:
-    """Requests `user` may still vote on: under three votes, not theirs, not voted by them."""
+    """Requests `user` may still vote on: under three votes, not theirs, not voted by them,
+    not in the trash."""
     return (select(LabelRequest).join(Episode, Episode.id == LabelRequest.episode_id)
             .where(LabelRequest.num_votes < VOTES_PER_EPISODE, Episode.operator_id != user.id,
+                   Episode.trashed_at.is_(None),
                    ~exists().where(Vote.episode_id == LabelRequest.episode_id, Vote.labeler_id == user.id)))
 
 

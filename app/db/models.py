@@ -116,6 +116,10 @@ class Episode(Base):
     # "host:pid" of the process writing a `recording` episode, so a restart elsewhere does
     # not mark a live episode incomplete.
     recorder: Mapped[str | None] = mapped_column(String(128))
+    # In the trash (migration 0011): out of the labeling queue and of new datasets, still on
+    # disk until `vbt trash empty`; datasets built before keep it.
+    trashed_at: Mapped[datetime | None]
+    trash_reason: Mapped[str | None] = mapped_column(String(255))
 
     operator: Mapped[User] = relationship(lazy="joined")
     key_events: Mapped[list[KeyEvent]] = relationship(order_by="KeyEvent.step",
@@ -279,7 +283,8 @@ class VoteEvent(Base):
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
 
 
-AUDIT_ACTIONS = ("user_created", "token_rotated", "token_revoked", "label_reopened", "job_cancelled")
+AUDIT_ACTIONS = ("user_created", "token_rotated", "token_revoked", "label_reopened", "job_cancelled",
+                 "episode_trashed", "episode_restored", "trash_emptied")
 
 
 class AuditEvent(Base):

@@ -43,9 +43,12 @@ def resumable_episode_ids(session: Session, operator_id: int) -> list[int]:
 
 
 def list_episodes(session: Session, protocol: str | None = None,
-                  statuses: Sequence[str] | None = None) -> list[Episode]:
-    """Episodes by id, with operator and key events loaded."""
+                  statuses: Sequence[str] | None = None, trashed: bool | None = False) -> list[Episode]:
+    """Episodes by id, with operator and key events loaded; out of the trash (`trashed` False),
+    in it (True) or both (None)."""
     query = select(Episode).options(selectinload(Episode.key_events)).order_by(Episode.id)
+    if trashed is not None:
+        query = query.where(Episode.trashed_at.is_not(None) if trashed else Episode.trashed_at.is_(None))
     if protocol is not None:
         query = query.where(Episode.protocol == protocol)
     if statuses is not None:

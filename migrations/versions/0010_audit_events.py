@@ -1,4 +1,5 @@
-"""audit_events: who created or disabled users, rotated tokens, reopened labels, cancelled jobs
+"""audit_events: who created or disabled users, rotated tokens, reopened labels, cancelled jobs,
+trashed, restored or deleted episodes
 
 Revision ID: 0010
 Revises: 0009
@@ -15,7 +16,8 @@ down_revision = "0009"
 branch_labels = None
 depends_on = None
 
-ACTIONS = ("user_created", "token_rotated", "token_revoked", "label_reopened", "job_cancelled")
+ACTIONS = ("user_created", "token_rotated", "token_revoked", "label_reopened", "job_cancelled",
+           "episode_trashed", "episode_restored", "trash_emptied")
 
 
 def upgrade() -> None:

@@ -9,9 +9,13 @@ async function showHome(me) {
     $("audit").hidden = false;
     await showUsers();
   }
+  curator = me.role === "researcher" || me.role === "admin";
+  $("curation").hidden = !curator;
   if (me.role !== "labeler") await showEpisodes();
   else $("episodes").hidden = true;
 }
+
+let curator = false; // researchers and admins move episodes to the trash and back
 
 async function showAudit() {
   const events = await api("/audit?limit=50");
@@ -56,12 +60,40 @@ async function tokenAction(name, method) {
 }
 
 async function showEpisodes() {
-  const episodes = await api("/episodes");
-  $("episode-rows").replaceChildren(...episodes.map((e) => row([
-    e.id, e.protocol, e.status, e.num_steps, e.success, e.lift_fraction?.toFixed(2), e.seed, e.operator,
-    e.key_events.map((k) => `${k.kind}@${k.step}`).join(", "),
-  ])));
+  const trashed = $("show-trash").checked;
+  const episodes = await api(`/episodes?trashed=${trashed}`);
+  $("episode-rows").replaceChildren(...episodes.map((e) => {
+    const tr = row([
+      e.id, e.protocol, e.status, e.num_steps, e.success, e.lift_fraction?.toFixed(2), e.seed, e.operator,
+      e.key_events.map((k) => `${k.kind}@${k.step}`).join(", "), trashed ? `trashed: ${e.trash_reason}` : "",
+    ]);
+    if (curator && e.status !== "recording") {
+      const move = Object.assign(document.createElement("button"), { textContent: trashed ? "Restore" : "Trash" });
+      move.onclick = () => moveEpisode(e.id, trashed);
+      tr.lastChild.append(move);
+    }
+    return tr;
+  }));
 }
+
+// To the trash (with the reason typed above the table) or back; the table redraws first.
+async function moveEpisode(id, restore) {
+  const reason = $("trash-reason").value.trim();
+  let message;
+  try {
+    if (!restore && !reason) throw new Error("say why in the box above the table first");
+    await api(`/episodes/${id}/${restore ? "restore" : "trash"}`,
+      { method: "POST", body: restore ? undefined : JSON.stringify({ reason }) });
+    message = restore ? `Episode ${id} is back.` : `Episode ${id} is in the trash.`;
+  } catch (error) {
+    message = `Could not move episode ${id}: ${error.message}`;
+  }
+  await showEpisodes();
+  if ($("audit").hidden === false) await showAudit();
+  $("trash-status").textContent = message;
+}
+
+$("show-trash").addEventListener("change", showEpisodes);
 
 $("add-user").addEventListener("submit", async (event) => {
   event.preventDefault();
