@@ -2,10 +2,11 @@
 FROM python:3.11-slim-bookworm
 
 # Mesa for MuJoCo's headless rendering (EGL, OSMesa), as scripts/install-system-deps.sh installs
-# on a Debian machine (Chromium is only for the browser tests, not needed here).
+# on a Debian machine (Chromium is only for the browser tests, not needed here); PostgreSQL's
+# client tools for `vbt backup` and `vbt restore` (pg_dump, pg_restore).
 RUN apt-get update -qq \
     && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
-       libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libosmesa6 \
+       libegl1 libegl-mesa0 libgl1-mesa-dri libgles2 libosmesa6 postgresql-client \
     && rm -rf /var/lib/apt/lists/*
 
 WORKDIR /app
