@@ -14,6 +14,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from app.api.main import create_app
 from app.auth import ADMIN_TOKEN_FILE, authenticate, ensure_admin
+from app.db.interrupted import RecordingSweeper
 from app.db.migrate import open_store
 from app.db.models import User
 from app.db.queries import resumable_episode_ids
@@ -89,6 +90,7 @@ def serve(settings: Settings, worker: bool = True) -> None:
     api_url = f"http://{settings.host}:{settings.api_port}/"
     cockpit_url = f"http://{settings.host}:{settings.cockpit_port}/"
     cockpit = CockpitServer(settings.host, settings.cockpit_port, *cockpit_callbacks(sessions))
+    sweeper = RecordingSweeper(sessions, cockpit.recording_episodes)
     app = create_app(sessions, cockpit_url=cockpit_url)
     print("VBT Studio is up:")
     print(f"  pages and API  {api_url}   (OpenAPI: {api_url}docs)")
@@ -102,6 +104,7 @@ def serve(settings: Settings, worker: bool = True) -> None:
     try:
         uvicorn.run(app, host=settings.host, port=settings.api_port, log_level="warning")
     finally:
+        sweeper.stop()
         cockpit.stop()
         if keeper is not None:
             keeper.stop()

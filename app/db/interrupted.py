@@ -1,47 +1,65 @@
-"""Which `recording` episodes have lost their writer. Kept apart from the recorder (and its
-simulator imports) so that opening the store can run it cheaply on every start."""
+"""Which `recording` episodes have lost their writer, found by heartbeat: every stored step
+beats (and `vbt serve` beats for its cockpit tabs while their operators think), so an episode
+whose heartbeat is older than VBT_RECORDING_TIMEOUT_S has no live writer, whatever host or
+container it ran in. Such episodes become `incomplete` (their steps stay usable, and they
+resume) when any process opens the store and at every sweep of `vbt serve`. A writer swept by
+mistake (stalled past the timeout) is refused at its next step, never silently continued.
+Kept apart from the recorder (and its simulator imports) so opening the store runs it cheaply."""
 
 from __future__ import annotations
 
-import os
-import socket
+import threading
+from collections.abc import Callable, Sequence
+from datetime import timedelta
 
-from sqlalchemy import select, update
+from sqlalchemy import or_, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.db.models import Episode, utcnow
+from app.settings import get_settings
 
 
-def recorder_tag() -> str:
-    """Who is writing an episode: "host:pid"."""
-    return f"{socket.gethostname()}:{os.getpid()}"
+def beat(session_factory: sessionmaker[Session], episode_ids: Sequence[int]) -> None:
+    """The writers of `episode_ids` are alive (those still recording)."""
+    if episode_ids:
+        with session_factory.begin() as session:
+            session.execute(update(Episode).where(Episode.id.in_(list(episode_ids)), Episode.status == "recording")
+                            .values(heartbeat_at=utcnow()))
 
 
-def _writer_alive(tag: str | None) -> bool:
-    """Whether the process that tagged an episode may still be writing it. Only this host's
-    processes can be checked; another host's are assumed alive (it cleans up its own)."""
-    host, _, pid = (tag or "").rpartition(":")
-    if not pid.isdigit():
-        return False
-    if host != socket.gethostname():
-        return True
-    try:
-        os.kill(int(pid), 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def mark_interrupted(session_factory: sessionmaker[Session]) -> int:
-    """At startup: episodes left `recording` by a dead process become `incomplete` (their
-    finished steps stay usable). Returns how many were marked."""
+def mark_interrupted(session_factory: sessionmaker[Session], timeout_s: float | None = None) -> int:
+    """Episodes left `recording` with no heartbeat for `timeout_s` (default: the setting)
+    become `incomplete`. Returns how many were marked."""
+    timeout_s = get_settings().recording_timeout_s if timeout_s is None else timeout_s
+    stale = utcnow() - timedelta(seconds=timeout_s)
     with session_factory.begin() as session:
-        rows = session.execute(select(Episode.id, Episode.recorder)
-                               .where(Episode.status == "recording")).all()
-        dead = [episode_id for episode_id, tag in rows if not _writer_alive(tag)]
-        if dead:
-            session.execute(update(Episode).where(Episode.id.in_(dead))
-                            .values(status="incomplete", ended_at=utcnow(), recorder=None))
-    return len(dead)
+        return session.execute(
+            update(Episode).where(Episode.status == "recording",
+                                  or_(Episode.heartbeat_at.is_(None), Episode.heartbeat_at < stale))
+            .values(status="incomplete", ended_at=utcnow())).rowcount
+
+
+class RecordingSweeper:
+    """`vbt serve`'s thread: every quarter of the timeout, beat for the episodes its cockpit
+    tabs are recording (`live()`), then sweep the store for ones whose writer went quiet."""
+
+    def __init__(self, session_factory: sessionmaker[Session], live: Callable[[], list[int]]):
+        self._sessions, self._live = session_factory, live
+        self.interval_s = get_settings().recording_timeout_s / 4
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True, name="recording-sweeper")
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.interval_s):
+            try:
+                beat(self._sessions, self._live())
+                swept = mark_interrupted(self._sessions)
+                if swept:
+                    print(f"recording sweep: {swept} episode(s) with no live writer marked incomplete", flush=True)
+            except Exception as error:  # a store that is down now may be back at the next sweep
+                print(f"recording sweep failed: {error}", flush=True)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join()

@@ -113,9 +113,9 @@ class Episode(Base):
     num_steps: Mapped[int] = mapped_column(Integer, default=0)
     started_at: Mapped[datetime] = mapped_column(default=utcnow)
     ended_at: Mapped[datetime | None]
-    # "host:pid" of the process writing a `recording` episode, so a restart elsewhere does
-    # not mark a live episode incomplete.
-    recorder: Mapped[str | None] = mapped_column(String(128))
+    # When the writer of a `recording` episode last showed it was alive (each step, and the
+    # cockpit's heartbeat): app/db/interrupted.py sweeps the stale ones (migration 0012).
+    heartbeat_at: Mapped[datetime | None]
     # In the trash (migration 0011): out of the labeling queue and of new datasets, still on
     # disk until `vbt trash empty`; datasets built before keep it.
     trashed_at: Mapped[datetime | None]

@@ -21,7 +21,7 @@ import numpy as np
 from sqlalchemy import insert, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
-from app.db.interrupted import mark_interrupted, recorder_tag
+from app.db.interrupted import mark_interrupted
 from app.db.models import FINISHED_STATUSES, PROTOCOLS, Episode, Frame, KeyEvent, Step, utcnow
 from app.db.queries import get_or_create_user
 from vbt_core.contract import ACTION_FIELDS, EnvSpec
@@ -84,7 +84,7 @@ class EpisodeRecorder:
             user = get_or_create_user(session, self.operator)
             episode = Episode(protocol=protocol, operator_id=user.id, seed=int(seed),
                               sim_config=_jsonable(dict(sim_config)), status="recording",
-                              num_steps=0, recorder=recorder_tag())
+                              num_steps=0, heartbeat_at=utcnow())
             session.add(episode)
             session.flush()
             frame["episode_id"] = episode.id
@@ -115,8 +115,11 @@ class EpisodeRecorder:
             session.execute(insert(Frame), [frame])
             if events:
                 session.execute(insert(KeyEvent), events)
-            session.execute(update(Episode).where(Episode.id == episode_id)
-                            .values(num_steps=index + 1))
+            live = session.execute(update(Episode).where(Episode.id == episode_id, Episode.status == "recording")
+                                   .values(num_steps=index + 1, heartbeat_at=utcnow())).rowcount
+            if live != 1:  # the sweep took it while this writer stalled: store nothing past it
+                raise RuntimeError(f"record: episode {episode_id} is no longer recording (marked incomplete "
+                                   "after no heartbeat); resume it to go on")
         self.num_steps = index + 1
         self._ended = step.ended
 
@@ -148,7 +151,7 @@ class EpisodeRecorder:
                 status=status, success=None if success is None else bool(success),
                 lift_fraction=None if lift_fraction is None else float(lift_fraction),
                 operator_success=None if operator_success is None else bool(operator_success),
-                conforms=None if conforms is None else bool(conforms), ended_at=utcnow(), recorder=None))
+                conforms=None if conforms is None else bool(conforms), ended_at=utcnow()))
         self.episode_id = None
 
     def interrupt(self) -> None:
@@ -156,7 +159,7 @@ class EpisodeRecorder:
         episode_id = self._recording("interrupt")
         with self._sessions.begin() as session:
             session.execute(update(Episode).where(Episode.id == episode_id).values(
-                status="incomplete", ended_at=utcnow(), recorder=None))
+                status="incomplete", ended_at=utcnow()))
         self.episode_id = None
 
     def resume(self, episode_id: int) -> ResumedEpisode:
@@ -171,7 +174,7 @@ class EpisodeRecorder:
                 raise ValueError(f"episode {episode_id}: is {episode.status}; only incomplete ones resume")
             # Guarded: of two tabs resuming at once, only one's UPDATE still finds it incomplete.
             taken = session.execute(update(Episode).where(Episode.id == episode_id, Episode.status == "incomplete")
-                                    .values(status="recording", ended_at=None, recorder=recorder_tag())
+                                    .values(status="recording", ended_at=None, heartbeat_at=utcnow())
                                     .execution_options(synchronize_session=False)).rowcount
             if taken != 1:
                 raise ValueError(f"episode {episode_id}: another tab resumed it first")

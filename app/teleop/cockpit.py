@@ -6,6 +6,7 @@ R/F up/down, Space toggles the gripper, Enter terminates. Every key has a button
 
 from __future__ import annotations
 
+import logging
 from concurrent.futures import ThreadPoolExecutor
 from typing import Callable
 
@@ -18,6 +19,7 @@ from app.teleop.session import TeleopSession, View
 from vbt_core.protocols import COLLECTION_PROTOCOLS
 from vbt_core.sim import SimConfig
 
+log = logging.getLogger(__name__)
 ROLES_ALLOWED = ("operator", "admin")
 MOVES = {  # hotkey: (label, unit direction)
     "W": ("+x (away)", (1, 0, 0)), "S": ("-x (toward base)", (-1, 0, 0)),
@@ -151,11 +153,18 @@ class Cockpit:
                                  "Reload the page and log in with a new token."
 
     def _apply(self, action: Callable[[TeleopSession], View]) -> None:
+        """The action, whatever it raises shown to the operator: a refusal (RuntimeError,
+        ValueError: what to do instead) as it is, anything else logged, so no press fails
+        silently in viser's callback thread."""
         try:
             view = action(self.session)
         except (RuntimeError, ValueError) as error:
             view = self.session.view()
             view.message = f"**{error}**"
+        except Exception as error:
+            log.exception("cockpit action failed for %s", self.user.name)
+            view = self.session.view()
+            view.message = f"**Something went wrong ({type(error).__name__}: {error}).** It is logged; try again."
         self._show(view)
         if view.ended or view.message.startswith("Resumed"):
             self._refresh_resumable()
@@ -236,6 +245,11 @@ class CockpitServer:
             cockpit = self._cockpits.pop(client.client_id, None)
             if cockpit is not None:
                 cockpit.close()
+
+    def recording_episodes(self) -> list[int]:
+        """The episodes this server's tabs are recording now (their heartbeat)."""
+        return [c.session.recorder.episode_id for c in list(self._cockpits.values())
+                if c.session is not None and c.session.recording]
 
     def stop(self) -> None:
         for cockpit in list(self._cockpits.values()):

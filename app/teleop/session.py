@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from sqlalchemy.exc import SQLAlchemyError
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.db.recorder import EpisodeRecorder
@@ -39,6 +40,10 @@ class View:
     ended: bool = False
     conforms: bool | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+
+
+class StepNotStored(RuntimeError):
+    """The store refused a step (locked past its timeout, disk full, connection lost)."""
 
 
 class TeleopSession:
@@ -89,7 +94,12 @@ class TeleopSession:
         gripper = self.gripper if gripper is None else int(gripper)
         action = Action(dx, dy, dz, gripper, terminate)
         if self.recording:
-            step = self.runner.step(action)
+            try:
+                step = self.runner.step(action)
+            except (SQLAlchemyError, OSError) as error:  # the runner has undone the step
+                cause = str(getattr(error, "orig", None) or error).splitlines()[0]
+                raise StepNotStored(f"step {self.env.step_count} was not stored ({cause}); the simulator is "
+                                    "back where it was before it: try again") from error
             self._obs, self._info, self.gripper = step.observation, step.info, gripper
             if step.ended:
                 return self._finish(claimed=step.terminated and step.info["success"])
@@ -140,8 +150,18 @@ class TeleopSession:
         return self.view()
 
     def close(self) -> None:
-        self.interrupt()
-        self.env.close()
+        """Release the simulator, always; keep the episode as `incomplete`, trying twice (if
+        both fail, the store's sweep finds it by its stale heartbeat)."""
+        try:
+            for attempt in (1, 2):
+                try:
+                    self.interrupt()
+                    break
+                except (SQLAlchemyError, OSError):
+                    if attempt == 2:
+                        raise
+        finally:
+            self.env.close()
 
     # -- what the cockpit shows ----------------------------------------------------------
     def _finish(self, claimed: bool) -> View:

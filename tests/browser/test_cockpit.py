@@ -229,3 +229,31 @@ def test_every_control_does_what_it_says(pages, live_server):
     press(page, live_server, third, "d")
     # the slider was left at 1 cm in the closed tab; a new tab starts at 3 cm
     assert [round(m[1], 3) for m in stored_moves(live_server, third)] == [0.01, 0.01, -0.03]
+
+
+@pytest.fixture
+def quick_sweep_server(tmp_path, monkeypatch):
+    """A server that sweeps recordings silent for 2 s (every 0.5 s)."""
+    from tests.conftest import start_server
+
+    monkeypatch.setenv("VBT_RECORDING_TIMEOUT_S", "2")
+    server = start_server(tmp_path, "--no-worker")
+    yield server
+    server.stop()
+
+
+def test_serve_sweeps_a_dead_writers_episode_while_its_tabs_keep_theirs(pages, quick_sweep_server):
+    from app.db.migrate import open_store
+    from app.db.recorder import EpisodeRecorder
+    from tests.app.db.store_helpers import SIM_CONFIG, synthetic_obs
+
+    server = quick_sweep_server
+    sessions = open_store(server.database_url)
+    orphan = EpisodeRecorder(sessions, "scripted").start("vbt", 0, SIM_CONFIG, synthetic_obs(0, 0))  # then silent
+    sessions.kw["bind"].dispose()
+    page, episode_id = start_recording(pages, server, "op-thinking")
+    wait_for(lambda: rows(server, "SELECT status FROM episodes WHERE id = ?", orphan)[0][0] == "incomplete", 30)
+    time.sleep(3)  # the operator thinks for longer than the timeout: the tab's heartbeat keeps it
+    assert rows(server, "SELECT status FROM episodes WHERE id = ?", episode_id)[0][0] == "recording"
+    page.mouse.click(300, 450)
+    press(page, server, episode_id, "f")

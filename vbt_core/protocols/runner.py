@@ -11,6 +11,7 @@ and executed actions they store cannot differ.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol as Interface
@@ -122,9 +123,12 @@ class EpisodeRunner:
         return self.protocol is not None and self.protocol.ended
 
     def step(self, action: Action | Mapping[str, Any]) -> StepRecord:
-        """One step of the episode; the sink records it before this returns."""
+        """One step of the episode; the sink records it before this returns. If the sink
+        cannot, the simulator and the protocol go back to before the step and the error is
+        raised: the step can be tried again, and no step index is ever skipped or reused."""
         if self.protocol is None:
             raise RuntimeError("step: no episode; call start() first")
+        before = (self.env.get_state(), copy.deepcopy(self.protocol)) if self.sink is not None else None
         obs, reward, terminated, truncated, info = self.env.step(action)
         executed = self.env.last_action
         new = self.protocol.observe(executed.to_dict(), obs, info)
@@ -133,9 +137,14 @@ class EpisodeRunner:
         record = StepRecord(self.env.step_count - 1, executed, obs, float(reward), bool(terminated),
                             bool(truncated), info, self.protocol.phase_per_step[-1], tuple(new),
                             self.env.get_state().physics)
-        self.observation, self.info = obs, info
         if self.sink is not None:
-            self.sink.record(record)
+            try:
+                self.sink.record(record)
+            except BaseException:
+                self.env.set_state(before[0])
+                self.protocol = before[1]
+                raise
+        self.observation, self.info = obs, info
         return record
 
     def run(self, protocol: str, seed: int, source: ActionSource) -> EpisodeResult:

@@ -1,5 +1,6 @@
 """kill -9 of a recording process: the database stays consistent, every step the process
-finished is there with its frame, and the next start marks the episode incomplete."""
+finished is there with its frame, and the next start after its heartbeat goes stale marks the
+episode incomplete."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import sqlite3
 import subprocess
 import sys
 import textwrap
+import time
 
 from sqlalchemy import func, select
 
@@ -37,7 +39,7 @@ CHILD = textwrap.dedent("""
 """)
 
 
-def test_kill_9_mid_episode_leaves_a_consistent_incomplete_episode(store_url, tmp_path):
+def test_kill_9_mid_episode_leaves_a_consistent_incomplete_episode(store_url, tmp_path, monkeypatch):
     db_url = store_url
     child = subprocess.Popen([sys.executable, "-c", CHILD, db_url], stdout=subprocess.PIPE, text=True)
     try:
@@ -56,6 +58,8 @@ def test_kill_9_mid_episode_leaves_a_consistent_incomplete_episode(store_url, tm
         assert raw.execute("PRAGMA integrity_check").fetchone() == ("ok",)
         raw.close()
 
+    monkeypatch.setenv("VBT_RECORDING_TIMEOUT_S", "1")
+    time.sleep(1.2)  # the dead writer's last heartbeat goes stale
     sessions = open_store(db_url)  # the next start
     with sessions() as session:
         episode = session.scalar(select(Episode))

@@ -3,16 +3,14 @@ without storing anything."""
 
 from __future__ import annotations
 
-import socket
-import subprocess
-import sys
+import time
 
 import numpy as np
 import pytest
 from sqlalchemy import func, select
 from store_helpers import SIM_CONFIG, SIZE, record_synthetic, synthetic_obs, synthetic_step
 
-from app.db.interrupted import mark_interrupted
+from app.db.interrupted import beat, mark_interrupted
 from app.db.loading import load_episodes
 from app.db.models import Episode, Frame, KeyEvent, Step, User
 from app.db.recorder import EpisodeRecorder
@@ -33,7 +31,7 @@ def test_records_steps_frames_and_key_events(sessions):
         episode = session.get(Episode, episode_id)
         assert (episode.status, episode.num_steps, episode.success) == ("complete", 4, True)
         assert episode.operator.name == "scripted" and episode.operator.role == "operator"
-        assert episode.ended_at is not None and episode.recorder is None
+        assert episode.ended_at is not None
         assert count(session, Step) == 4 and count(session, Frame) == 5
         last = session.get(Step, (episode_id, 3))
         assert (last.terminal, last.truncated, last.terminate, last.phase) == (True, False, 1.0, "failure")
@@ -109,20 +107,25 @@ def test_misuse_of_the_sequence_is_refused(sessions):
         assert session.scalar(select(Episode.status)) == "discarded"
 
 
-def test_mark_interrupted_spares_a_live_recorder(sessions):
-    rec = EpisodeRecorder(sessions, "scripted")
-    episode_id = rec.start("vbt", 0, SIM_CONFIG, synthetic_obs(0, 0))
-    assert mark_interrupted(sessions) == 0  # this process is alive and still writing
-    with sessions.begin() as session:
-        session.get(Episode, episode_id).recorder = "another-host:1"
-    assert mark_interrupted(sessions) == 0  # another host cleans up its own
-    finished = subprocess.Popen([sys.executable, "-c", "pass"])
-    finished.wait()
-    with sessions.begin() as session:
-        session.get(Episode, episode_id).recorder = f"{socket.gethostname()}:{finished.pid}"
-    assert mark_interrupted(sessions) == 1
+def test_the_sweep_takes_only_episodes_whose_writer_went_quiet(sessions):
+    quiet, live = EpisodeRecorder(sessions, "scripted"), EpisodeRecorder(sessions, "scripted")
+    quiet_id = quiet.start("vbt", 0, SIM_CONFIG, synthetic_obs(0, 0))
+    live_id = live.start("vbt", 1, SIM_CONFIG, synthetic_obs(1, 0))
+    assert mark_interrupted(sessions, timeout_s=60) == 0, "both beat at start"
+    time.sleep(0.3)
+    live.record(synthetic_step(0, ACTION, synthetic_obs(1, 1)))  # a stored step is a heartbeat
+    assert mark_interrupted(sessions, timeout_s=0.2) == 1
     with sessions() as session:
-        assert session.get(Episode, episode_id).status == "incomplete"
+        assert session.get(Episode, quiet_id).status == "incomplete"
+        assert session.get(Episode, live_id).status == "recording"
+    with pytest.raises(RuntimeError, match="no longer recording"):  # swept while it stalled: refused
+        quiet.record(synthetic_step(0, ACTION, synthetic_obs(0, 1)))
+    with sessions() as session:
+        assert session.get(Episode, quiet_id).num_steps == 0
+        assert session.scalar(select(func.count()).select_from(Step).where(Step.episode_id == quiet_id)) == 0
+    time.sleep(0.3)
+    beat(sessions, [live_id])  # what `vbt serve` does for a cockpit tab whose operator is thinking
+    assert mark_interrupted(sessions, timeout_s=0.2) == 0
 
 
 def test_real_simulator_episode_round_trips_losslessly(sessions):

@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
-from sqlalchemy import select
+from sqlalchemy import select, text
 
 from app.db.migrate import open_store
 from app.db.models import Episode, KeyEvent, Step
-from app.teleop.session import TeleopSession
+from app.teleop.session import StepNotStored, TeleopSession
 from vbt_core.contract import Action
 from vbt_core.sim import SimConfig
 
@@ -111,6 +111,46 @@ def test_the_cockpit_stores_what_collection_stores_for_the_same_play(sessions):
     assert events == want_events
     assert [(s.dx, s.dy, s.dz, s.gripper, s.terminate, s.phase) for s in steps] == \
         [(s.dx, s.dy, s.dz, s.gripper, s.terminate, s.phase) for s in want_steps]
+
+
+def test_a_step_the_store_refuses_is_undone_and_retried_with_no_hole(sessions):
+    """The store fails twice mid-episode (a real SQLite error, from a trigger): each time the
+    operator is told, the simulator and the guide go back to before the step, and the retry
+    stores it; the episode is step for step the one collection stores for that play."""
+    from app.services.collection import collect_scripted
+    from vbt_core.protocols.scripted import ScriptedOperator
+    from vbt_core.sim import ShirtGraspEnv
+
+    env = ShirtGraspEnv(CONFIG)
+    [(collected_id, _)] = list(collect_scripted(sessions, env, "vbt", range(4, 5)))
+    env.close()
+    session = TeleopSession(sessions, "erin", CONFIG)
+    session.new_scene(4)
+    episode_id = session.start("vbt").episode_id
+    failed = []
+    for action in ScriptedOperator(4).actions("vbt", session.env):
+        index = session.env.step_count
+        if index in (5, 12) and index not in failed:
+            with sessions.begin() as s:
+                s.execute(text('CREATE TRIGGER fail_step BEFORE INSERT ON steps WHEN NEW."index" = '
+                               f"{index} BEGIN SELECT RAISE(ABORT, 'disk I/O error (injected)'); END"))
+            phases = list(session.runner.protocol.phase_per_step)
+            with pytest.raises(StepNotStored, match=f"step {index} was not stored.*try again"):
+                session.act(**action.to_dict())
+            assert session.view().step == index and session.runner.protocol.phase_per_step == phases
+            with sessions.begin() as s:
+                s.execute(text("DROP TRIGGER fail_step"))
+            failed.append(index)
+        if session.act(**action.to_dict()).ended:
+            break
+    session.close()
+    assert failed == [5, 12]
+    _, want_steps, want_events = stored(sessions, collected_id)
+    episode, steps, events = stored(sessions, episode_id)
+    assert episode.status == "complete" and [s.index for s in steps] == list(range(len(want_steps)))
+    assert events == want_events
+    assert [(s.dx, s.dy, s.dz, s.gripper, s.terminate, s.phase, s.reward) for s in steps] == \
+        [(s.dx, s.dy, s.dz, s.gripper, s.terminate, s.phase, s.reward) for s in want_steps]
 
 
 def test_two_sessions_have_separate_simulators(sessions):
