@@ -35,6 +35,8 @@ class Settings(BaseSettings):
     operators_vote: bool = False
     # The side every frame a labeler sees is resampled to, whatever camera size recorded it.
     label_frame_size: int = Field(96, ge=16, le=512)
+    # Cockpit tabs one user may be logged in on at once (each runs a simulator).
+    cockpit_tabs_per_user: int = Field(2, ge=1)
     # A `recording` episode whose writer has not beaten for this long (no step stored, no
     # cockpit heartbeat) is marked incomplete (app/db/interrupted.py).
     recording_timeout_s: float = Field(120.0, gt=0)

@@ -1,9 +1,11 @@
 """Cockpit latency: a websocket client on loopback drives the real viser cockpit.
 
 Prints one JSON object: `latency_ms_p50`, `latency_ms_p95` from a move command sent to both
-updated camera images received, and `steps_per_s` sustained over the run. The client speaks
+updated camera images received, and `steps_per_s` sustained over the run, for one client; with
+`--clients N`, also `runs`: the same figures for one client and then N clients driving their
+own tabs at once (each operator their own simulator), in the same process. The clients speak
 viser's own wire format (msgpack up, zstd-compressed msgpack windows down) like a browser.
-Usage: python bench/teleop.py [--steps N]
+Usage: python bench/teleop.py [--steps N] [--clients N]
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import argparse
 import json
 import socket
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -73,21 +76,13 @@ class ViserClient:
         self.send({"type": "CommandTriggerMessage", "uuid": uuid})
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--steps", type=int, default=60)
-    args = parser.parse_args()
-    root = Path(tempfile.mkdtemp(prefix="vbt-bench-teleop-"))
-    sessions = open_store(f"sqlite:///{root / 'vbt.db'}")
-    with sessions.begin() as session:
-        token = add_user(session, "bench-operator", "operator")
-    port = free_port()
-    cockpit = CockpitServer("127.0.0.1", port, *cockpit_callbacks(sessions))
+def logged_in(port: int, token: str) -> tuple[ViserClient, set[str], tuple[str, str]]:
+    """A client logged in and recording: (client, image uuids, (move up, move down) commands)."""
     client = ViserClient(port)
     client.set_value("Token", token)
     client.set_value("Log in", True)
     images = {client.wait_for_label("wrist camera"), client.wait_for_label("overhead camera")}
-    up, down = client.wait_for_label("Move up"), client.wait_for_label("Move down")
+    moves = client.wait_for_label("Move up"), client.wait_for_label("Move down")
     client.set_value("Start", True)
     time.sleep(2.0)
     while True:  # drain what login and start sent
@@ -95,29 +90,70 @@ def main() -> None:
             client.receive(0.5)
         except TimeoutError:
             break
+    return client, images, moves
+
+
+def drive(client: ViserClient, images: set[str], moves: tuple[str, str], steps: int) -> list[float]:
+    """Seconds from each move command to both of its camera images."""
     latencies = []
-    started = time.perf_counter()
-    for i in range(args.steps):
+    for i in range(steps):
         sent = time.perf_counter()
-        client.trigger(up if i % 2 == 0 else down)
+        client.trigger(moves[i % 2])
         pending = set(images)
         while pending:
             for message in client.receive(30.0):
                 if message.get("type") == "GuiUpdateMessage" and "_data" in message.get("updates", {}):
                     pending.discard(message["uuid"])
         latencies.append(time.perf_counter() - sent)
+    return latencies
+
+
+def measure(port: int, tokens: list[str], steps: int) -> dict:
+    """`len(tokens)` operators, each on a tab of their own, driving at once."""
+    clients = [logged_in(port, token) for token in tokens]
+    results: list[list[float]] = [[] for _ in clients]
+
+    def run(i: int) -> None:
+        results[i] = drive(*clients[i], steps)
+
+    threads = [threading.Thread(target=run, args=(i,)) for i in range(len(clients))]
+    started = time.perf_counter()
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
     elapsed = time.perf_counter() - started
-    client.ws.close()
-    cockpit.stop()
-    ms = 1000 * np.asarray(latencies)
-    print(json.dumps({
-        "latency_ms_p50": round(float(np.percentile(ms, 50)), 1),
-        "latency_ms_p95": round(float(np.percentile(ms, 95)), 1),
-        "steps_per_s": round(args.steps / elapsed, 2),
-        "steps": args.steps,
-        "cameras": 2,
-        "image": [96, 96],
-    }))
+    for client, _, _ in clients:
+        client.ws.close()
+    ms = 1000 * np.asarray([x for r in results for x in r])
+    assert len(ms) == steps * len(tokens), "every client got both images of every step"
+    return {"clients": len(tokens), "latency_ms_p50": round(float(np.percentile(ms, 50)), 1),
+            "latency_ms_p95": round(float(np.percentile(ms, 95)), 1),
+            "steps_per_s_total": round(len(ms) / elapsed, 2)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--steps", type=int, default=60, help="moves per client")
+    parser.add_argument("--clients", type=int, default=1, help="clients driving at once (the one-client "
+                                                                "figure is measured first, in the same run)")
+    args = parser.parse_args()
+    root = Path(tempfile.mkdtemp(prefix="vbt-bench-teleop-"))
+    sessions = open_store(f"sqlite:///{root / 'vbt.db'}")
+    with sessions.begin() as session:
+        tokens = [add_user(session, f"bench-operator-{i}", "operator") for i in range(max(1, args.clients))]
+    port = free_port()
+    cockpit = CockpitServer("127.0.0.1", port, *cockpit_callbacks(sessions))
+    try:
+        runs = [measure(port, tokens[:1], args.steps)]
+        if args.clients > 1:
+            time.sleep(1.0)  # the first client's tab closes
+            runs.append(measure(port, tokens, args.steps))
+    finally:
+        cockpit.stop()
+    print(json.dumps({**{k: v for k, v in runs[0].items() if k != "clients"},
+                      "steps_per_s": runs[0]["steps_per_s_total"], "steps": args.steps, "cameras": 2, "image": [96, 96],
+                      "runs": runs}))
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@ R/F up/down, Space toggles the gripper, Enter terminates. Every key has a button
 from __future__ import annotations
 
 import logging
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from typing import Callable
 
@@ -14,6 +15,7 @@ import numpy as np
 import viser
 
 from app.db.models import User
+from app.settings import get_settings
 from app.teleop.scene_view import CAMERA_LOOK_AT, CAMERA_POSITION, SceneView
 from app.teleop.session import TeleopSession, View
 from vbt_core.protocols import COLLECTION_PROTOCOLS
@@ -27,17 +29,20 @@ MOVES = {  # hotkey: (label, unit direction)
     "R": ("up", (0, 0, 1)), "F": ("down", (0, 0, -1)),
 }
 PROTOCOL_LABELS = {"vbt": "VBT", "success": "Success", "coverage": "Coverage", "play": "Play"}
+MAX_PENDING = 8  # operator actions a tab may have queued before presses are dropped
 
 
 class Cockpit:
     """One browser tab: a login form, then its own simulator, guide and controls."""
 
     def __init__(self, client: viser.ClientHandle, make_session: Callable[[User], TeleopSession],
-                 authenticate: Callable[[str], User | None], list_resumable: Callable[[User], list[int]]):
+                 authenticate: Callable[[str], User | None], list_resumable: Callable[[User], list[int]],
+                 tabs_of: Callable[[int], int] = lambda user_id: 0):
         self.client = client
         self._make_session = make_session
         self._authenticate = authenticate
         self._list_resumable = list_resumable
+        self._tabs_of = tabs_of  # how many other tabs a user is logged in on
         self.session: TeleopSession | None = None
         self.user: User | None = None
         self._values_plot = None
@@ -45,6 +50,8 @@ class Cockpit:
         # One thread owns this tab's simulator: its GL context can be current on one thread only,
         # and operator actions apply one at a time, in order.
         self._thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix=f"cockpit-{client.client_id}")
+        self._pending = 0  # actions queued on that thread, not yet done
+        self._pending_lock = threading.Lock()
         self._show_login()
 
     # -- login ---------------------------------------------------------------------------
@@ -60,6 +67,11 @@ class Cockpit:
         if user is None or user.role not in ROLES_ALLOWED:
             why = "Unknown token." if user is None else f"Role {user.role!r} cannot operate the robot."
             self._login_md.content = f"## VBT cockpit\n**{why}** Paste an operator token."
+            return
+        cap = get_settings().cockpit_tabs_per_user
+        if self._tabs_of(user.id) >= cap:
+            self._login_md.content = (f"## VBT cockpit\n**You have {cap} cockpit tab(s) open already** (each runs "
+                                      "a simulator; VBT_COCKPIT_TABS_PER_USER). Close one, then log in here.")
             return
         self.user, self._token_text = user, self._token.value.strip()
         for handle in (self._login_md, self._token, self._login):
@@ -135,14 +147,32 @@ class Cockpit:
                                   "No incomplete episodes.")
 
     def _run(self, action: Callable[[TeleopSession], View]) -> None:
-        """Apply one operator action on this tab's simulator thread, and redraw; once the
-        tab's token is revoked or rotated, end the tab instead (its episode kept)."""
+        """Queue one operator action on this tab's simulator thread, which applies it and
+        redraws. Never waits for it: viser runs every tab's callbacks on one shared pool, so
+        a tab whose simulator is busy must not hold those threads. Past MAX_PENDING queued
+        actions a press is dropped (and said so) rather than piling up behind a slow step."""
         if self.session is None:
             return
-        if self._authenticate(self._token_text) is None:
-            self._thread.submit(self._end_revoked).result()
-            return
-        self._thread.submit(self._apply, action).result()
+        with self._pending_lock:
+            if self._pending >= MAX_PENDING:
+                self.status_md.content = f"Logged in as **{self.user.name}**. **Busy: that press was dropped.**"
+                return
+            self._pending += 1
+        self._thread.submit(self._authorised, action)
+
+    def _authorised(self, action: Callable[[TeleopSession], View]) -> None:
+        """On the tab's thread: once its token is revoked or rotated, end the tab instead of
+        acting (its episode kept)."""
+        try:
+            if self.session is None:
+                return
+            if self._authenticate(self._token_text) is None:
+                self._end_revoked()
+            else:
+                self._apply(action)
+        finally:
+            with self._pending_lock:
+                self._pending -= 1
 
     def _end_revoked(self) -> None:
         episode = self.session.recorder.episode_id if self.session.recording else None
@@ -201,10 +231,15 @@ class Cockpit:
             self._values_plot.data = data
 
     def close(self) -> None:
-        if self.session is not None:
-            self._thread.submit(self.session.close).result()
-            self.session = None
+        """After the actions already queued, on the tab's thread: the simulator released, a
+        recording episode kept as incomplete."""
+        self._thread.submit(self._close_session).result()
         self._thread.shutdown()
+
+    def _close_session(self) -> None:
+        if self.session is not None:
+            self.session.close()
+            self.session = None
 
 
 def enlarge(image: np.ndarray, min_size: int = 240) -> np.ndarray:
@@ -238,13 +273,18 @@ class CockpitServer:
 
         @self.server.on_client_connect
         def _(client: viser.ClientHandle) -> None:
-            self._cockpits[client.client_id] = Cockpit(client, make_session, authenticate, list_resumable)
+            self._cockpits[client.client_id] = Cockpit(client, make_session, authenticate, list_resumable,
+                                                       self.tabs_of)
 
         @self.server.on_client_disconnect
         def _(client: viser.ClientHandle) -> None:
             cockpit = self._cockpits.pop(client.client_id, None)
             if cockpit is not None:
                 cockpit.close()
+
+    def tabs_of(self, user_id: int) -> int:
+        """How many tabs `user_id` is logged in on."""
+        return sum(c.session is not None and c.user.id == user_id for c in list(self._cockpits.values()))
 
     def recording_episodes(self) -> list[int]:
         """The episodes this server's tabs are recording now (their heartbeat)."""

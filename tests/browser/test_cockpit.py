@@ -257,3 +257,16 @@ def test_serve_sweeps_a_dead_writers_episode_while_its_tabs_keep_theirs(pages, q
     assert rows(server, "SELECT status FROM episodes WHERE id = ?", episode_id)[0][0] == "recording"
     page.mouse.click(300, 450)
     press(page, server, episode_id, "f")
+
+
+def test_one_user_opens_at_most_the_tab_cap(pages, live_server):
+    token = live_server.add_user("op-tabs", "operator")
+    first, second = (open_cockpit(pages, live_server, token) for _ in range(2))
+    for page in (first, second):
+        page.get_by_text("Logged in as").wait_for()
+    third = open_cockpit(pages, live_server, token)
+    third.get_by_text("You have 2 cockpit tab(s) open already").wait_for()
+    first.close()
+    third.wait_for_timeout(1000)  # the server hears the tab close
+    third.get_by_role("button", name="Log in").click()
+    third.get_by_text("Logged in as").wait_for()
