@@ -382,6 +382,19 @@ Job.checkpoint_id = column_property(select(func.max(Checkpoint.id)).where(Checkp
                                     .correlate_except(Checkpoint).scalar_subquery())
 
 
+class RolloutClaim(Base):
+    """A worker playing rollout `index` of an evaluation job (migration 0013): any
+    evaluate-worker claims the next free index, so N workers share one job; a claim older than
+    the rollout timeout is free again (its worker died). Done rollouts are EvaluationEpisode rows."""
+
+    __tablename__ = "rollout_claims"
+
+    job_id: Mapped[int] = mapped_column(ForeignKey("jobs.id", ondelete="CASCADE"), primary_key=True)
+    index: Mapped[int] = mapped_column(Integer, primary_key=True)
+    worker: Mapped[str] = mapped_column(String(128))
+    claimed_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
 class EvaluationEpisode(Base):
     """Which policy ran an evaluation rollout. Only researchers' endpoints read this table:
     the episode itself (and so the labeling queue) says nothing about the policy."""

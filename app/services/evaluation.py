@@ -4,16 +4,19 @@ within one, and a job claimed again makes the same choices) in ShirtGraspEnv on 
 policy's own training data (camera size above all). Each rollout goes through the one
 episode loop under the `evaluation` protocol, is stored as an episode of the user
 "evaluator" and queued for labeling with kind "evaluation"; which policy ran lives only in
-`evaluation_episodes`."""
+`evaluation_episodes`. Rollouts are claimed one at a time, so the job's worker and any idle
+evaluate-worker (or `vbt reproduce`'s processes) play one job together."""
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 
 import numpy as np
-from sqlalchemy import select, update
+from sqlalchemy import update
 from sqlalchemy.orm import Session, sessionmaker
 
+from app.db import rollouts
 from app.db.label_queue import enqueue
 from app.db.models import Checkpoint, Episode, EvaluationEpisode, LabelRequest
 from app.db.queries import dataset_episode_ids, get_dataset
@@ -40,29 +43,36 @@ def sim_config_of(session: Session, checkpoint: Checkpoint) -> SimConfig:
 
 
 def run_evaluation(sessions: sessionmaker[Session], job_id: int, params: dict,
-                   on_progress: Callable[[float], None], check: Callable[[], None],
-                   shard: tuple[int, int] = (0, 1)) -> None:
-    """Play and store the job's rollouts not stored yet (a job claimed again resumes);
-    `check` raises when the job is no longer this worker's. With `shard` (k, n), only the
-    rollouts whose index is k modulo n: n processes share one job, and since scene and
-    policy depend on the index alone, the result is the same as one process's."""
+                   on_progress: Callable[[float], None], check: Callable[[], None], worker: str,
+                   wait: bool = True, claim_timeout_s: float = 150.0) -> None:
+    """Play and store the job's rollouts, claiming them one at a time (app.db.rollouts), so any
+    number of workers share one job and a job claimed again resumes; `check` raises when the
+    job is no longer being run. With `wait` (the job's own worker) return once every rollout
+    is stored, taking over those whose claim went stale; without (a helper), once none is free."""
     ids, episodes = [int(i) for i in params["checkpoint_ids"]], int(params["episodes"])
     picks = assignment(int(params["seed"]), len(ids), episodes)
     with sessions() as session:
         checkpoints = {i: session.get(Checkpoint, i) for i in ids}
-        done = set(session.scalars(select(EvaluationEpisode.index).where(EvaluationEpisode.job_id == job_id)))
         configs = {i: sim_config_of(session, c) for i, c in checkpoints.items()}
     models = {i: load_model(c.path, c.step) for i, c in checkpoints.items()}
     recorder = EpisodeRecorder(sessions, EVALUATOR)
     envs = {config: ShirtGraspEnv(config) for config in set(configs.values())}  # one per simulator config
     runners = {i: EpisodeRunner(envs[configs[i]], sink=recorder) for i in ids}
     try:
-        for index in range(shard[0], episodes, shard[1]):
-            if index in done:
-                continue
+        while True:
             check()
+            index = rollouts.claim(sessions, job_id, episodes, worker, claim_timeout_s)
+            if index is None:
+                with sessions() as session:
+                    if not wait or rollouts.stored(session, job_id) == episodes:
+                        return
+                time.sleep(1.0)  # others are playing the last ones
+                continue
             checkpoint_id, seed = ids[int(picks[index])], int(params["base_seed"]) + index
             result = runners[checkpoint_id].run(EVALUATION_PROTOCOL, seed, PolicyActor(models[checkpoint_id]))
+            if not rollouts.still_mine(sessions, job_id, index, worker):  # stalled past the timeout: retaken
+                recorder.finish("discarded")
+                continue
             episode_id = recorder.episode_id
             recorder.complete(result)
             with sessions.begin() as session:
@@ -72,7 +82,8 @@ def run_evaluation(sessions: sessionmaker[Session], job_id: int, params: dict,
                 # The server's queue refresh may have queued it first, as a collection episode.
                 session.execute(update(LabelRequest).where(LabelRequest.episode_id == episode_id)
                                 .values(kind="evaluation"))
-            on_progress((index + 1) / episodes)
+            with sessions() as session:
+                on_progress(rollouts.stored(session, job_id) / episodes)
     finally:
         for env in envs.values():
             env.close()

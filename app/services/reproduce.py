@@ -31,11 +31,12 @@ import numpy as np
 from scipy.stats import ks_2samp, wasserstein_distance
 from sqlalchemy import func, select
 
+from app.db import rollouts
 from app.db.datasets import create_dataset, usable_summaries
 from app.db.evaluations import evaluation_results
 from app.db.jobs import claim, finish, touch, worker_tag
 from app.db.migrate import open_store
-from app.db.models import Checkpoint, Dataset, Episode, EvaluationEpisode, Job, User
+from app.db.models import Checkpoint, Dataset, Episode, Job, User
 from app.db.queries import get_dataset, get_or_create_user
 from app.services.analysis import (check_not_trained_on, episode_values, key_step_episodes, model_of,
                                    split_q_values, transitions_of)
@@ -325,7 +326,8 @@ def collect_until(database_url: str, protocol: str, steps: int, image_size: int)
         env.close()
 
 
-def _evaluation_shard(database_url: str, job_id: int, shard: tuple[int, int], worker: str, attempt: int) -> None:
+def _evaluation_helper(database_url: str, job_id: int, helper: str, worker: str, attempt: int) -> None:
+    """One process's share of the job's rollouts, claimed one at a time as `helper`."""
     sessions = open_store(database_url)
     with sessions() as session:
         params = session.get(Job, job_id).params
@@ -336,13 +338,15 @@ def _evaluation_shard(database_url: str, job_id: int, shard: tuple[int, int], wo
             if (job.status, job.worker, job.attempt) != ("running", worker, attempt):
                 raise RuntimeError(f"job {job_id}: no longer this study's ({job.status})")
 
-    run_evaluation(sessions, job_id, params, on_progress=lambda share: None, check=check, shard=shard)
+    # Waiting: a resumed study finds its killed processes' claims, free again once they lapse.
+    run_evaluation(sessions, job_id, params, on_progress=lambda share: None, check=check, worker=helper)
 
 
 def run_evaluation_job(sessions, database_url: str, job_id: int, workers: int,
                        on_progress: Callable[[float], None], timeout_s: float = 30.0) -> None:
-    """Claim evaluation job `job_id` and play its rollouts in `workers` processes, one shard
-    each, heartbeating meanwhile; a job another worker holds is waited for, a done one skipped."""
+    """Claim evaluation job `job_id` and play its rollouts in `workers` processes, each
+    claiming the next free one, heartbeating meanwhile; a job another worker holds is waited
+    for, a done one skipped."""
     while True:
         with sessions() as session:
             status = session.get(Job, job_id).status
@@ -360,8 +364,7 @@ def run_evaluation_job(sessions, database_url: str, job_id: int, workers: int,
     def beat() -> None:
         while not stop.wait(2.0):
             with sessions() as session:
-                done = session.scalar(select(func.count()).select_from(EvaluationEpisode)
-                                      .where(EvaluationEpisode.job_id == job_id))
+                done = rollouts.stored(session, job_id)
             touch(sessions, job, progress=done / total)
             on_progress(done / total)
 
@@ -370,8 +373,8 @@ def run_evaluation_job(sessions, database_url: str, job_id: int, workers: int,
     try:
         count = max(1, min(workers, total))
         with _pool(count, threads=max(1, (os.cpu_count() or 1) // count)) as pool:
-            for future in [pool.submit(_evaluation_shard, database_url, job_id, (k, count), job.worker, job.attempt)
-                           for k in range(count)]:
+            for future in [pool.submit(_evaluation_helper, database_url, job_id, f"{job.worker}/{k}", job.worker,
+                                       job.attempt) for k in range(count)]:
                 future.result()
         finish(sessions, job, "done")
     finally:

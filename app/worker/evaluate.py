@@ -1,11 +1,37 @@
-"""The `evaluate` job: the A/B rollouts of app.services.evaluation, reporting progress."""
+"""The `evaluate` job: the A/B rollouts of app.services.evaluation, reporting progress; and
+helping: an idle evaluate-worker plays rollouts of a job another worker owns."""
 
 from __future__ import annotations
 
+from sqlalchemy.orm import Session, sessionmaker
+
+from app.db import rollouts
+from app.db.models import Job
 from app.services.evaluation import run_evaluation
-from app.worker.context import JobContext
+from app.settings import Settings
+from app.worker.context import JobContext, JobLost
 
 
 def evaluate_job(ctx: JobContext) -> None:
-    run_evaluation(ctx.sessions, ctx.job.id, ctx.job.params,
-                   on_progress=lambda share: ctx.report(progress=share), check=ctx.check)
+    run_evaluation(ctx.sessions, ctx.job.id, ctx.job.params, on_progress=lambda share: ctx.report(progress=share),
+                   check=ctx.check, worker=ctx.job.worker, claim_timeout_s=rollouts.claim_timeout_s(ctx.settings))
+
+
+def help_evaluate(sessions: sessionmaker[Session], settings: Settings, worker: str) -> int | None:
+    """An idle evaluate-worker plays free rollouts of a running evaluation it does not own;
+    returns that job's id (None: nothing to help with)."""
+    job = rollouts.joinable(sessions, rollouts.claim_timeout_s(settings))
+    if job is None or job.worker == worker:
+        return None
+
+    def check() -> None:
+        with sessions() as session:
+            if session.get(Job, job.id).status != "running":
+                raise JobLost(f"job {job.id}: no longer running")
+
+    try:
+        run_evaluation(sessions, job.id, job.params, on_progress=lambda share: None, check=check, worker=worker,
+                       wait=False, claim_timeout_s=rollouts.claim_timeout_s(settings))
+    except JobLost:
+        pass
+    return job.id

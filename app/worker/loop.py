@@ -72,6 +72,23 @@ def run_job(sessions: sessionmaker[Session], settings: Settings, job: Job, table
         beat.join()
 
 
+def _helped(sessions: sessionmaker[Session], settings: Settings, tag: str) -> bool:
+    """With no job to claim, play free rollouts of an evaluation another worker runs."""
+    from app.db.rollouts import claim_timeout_s, joinable
+
+    job = joinable(sessions, claim_timeout_s(settings))  # cheap; JAX and MuJoCo load only to help
+    if job is None or job.worker == tag:
+        return False
+    from app.worker.evaluate import help_evaluate
+
+    workers.beat(sessions, tag, job.id)
+    helped = help_evaluate(sessions, settings, tag)
+    workers.beat(sessions, tag, None)
+    if helped is not None:
+        print(f"worker {tag}: helped with job {helped}'s rollouts", flush=True)
+    return helped is not None
+
+
 def _exit(*_) -> None:
     raise SystemExit(0)
 
@@ -96,6 +113,9 @@ def work(sessions: sessionmaker[Session], settings: Settings, once: bool = False
     try:
         while True:
             job = claim(sessions, tag, settings.worker_timeout_s, kinds=kinds, max_attempts=settings.worker_max_attempts)
+            if job is None and "evaluate" in kinds and _helped(sessions, settings, tag):
+                last_beat = time.monotonic()
+                continue
             if job is None:
                 if once or _orphaned(settings):
                     return ran

@@ -13,7 +13,8 @@ from app.db.models import Base
 
 FIRST = {"users", "episodes", "steps", "frames", "key_events", "datasets", "dataset_episodes"}
 LABELING = FIRST | {"label_requests", "votes", "vote_events"}
-TABLES = LABELING | {"jobs", "checkpoints", "evaluation_episodes", "workers", "label_leases", "audit_events"}
+TABLES = LABELING | {"jobs", "checkpoints", "evaluation_episodes", "workers", "label_leases", "audit_events",
+                     "rollout_claims"}
 
 
 def table_names(url: str) -> set[str]:
@@ -30,19 +31,20 @@ def test_upgrade_empty_downgrade_one_step_upgrade_again(db_url):
     assert current_revision(db_url) == head_revision()
     assert table_names(db_url) == TABLES
     downgrade_database(db_url, "-1")
-    assert current_revision(db_url) == "0011"
+    assert current_revision(db_url) == "0012" and table_names(db_url) == TABLES - {"rollout_claims"}
+    downgrade_database(db_url, "0011")
     columns = {c["name"] for c in inspect(make_engine(db_url)).get_columns("episodes")}
     assert "recorder" in columns and "heartbeat_at" not in columns
     downgrade_database(db_url, "0010")
     assert "trashed_at" not in {c["name"] for c in inspect(make_engine(db_url)).get_columns("episodes")}
     downgrade_database(db_url, "0009")
-    assert table_names(db_url) == TABLES - {"audit_events"}
+    assert table_names(db_url) == TABLES - {"audit_events", "rollout_claims"}
     downgrade_database(db_url, "0008")
-    assert table_names(db_url) == TABLES - {"audit_events", "label_leases"}
+    assert table_names(db_url) == TABLES - {"audit_events", "label_leases", "rollout_claims"}
     downgrade_database(db_url, "0007")
     assert "system" not in {c["name"] for c in inspect(make_engine(db_url)).get_columns("users")}
     downgrade_database(db_url, "0006")
-    assert table_names(db_url) == TABLES - {"workers", "label_leases", "audit_events"}
+    assert table_names(db_url) == TABLES - {"workers", "label_leases", "audit_events", "rollout_claims"}
     downgrade_database(db_url, "0005")
     engine = make_engine(db_url)
     with engine.connect() as connection:  # 0006 let jobs be of kind reproduce; 0005 does not

@@ -3,13 +3,16 @@ scores each checkpoint on its own."""
 
 from __future__ import annotations
 
+import threading
+from datetime import timedelta
+
 from sqlalchemy import select
 
 from app.db.datasets import create_dataset
 from app.db.evaluations import evaluation_results
 from app.db.jobs import create_job
 from app.db.migrate import open_store
-from app.db.models import Episode, EvaluationEpisode
+from app.db.models import Episode, EvaluationEpisode, RolloutClaim, utcnow
 from app.services.collection import collect_scripted
 from app.services.evaluation import run_evaluation
 from app.services.training import train_config, train_on_dataset
@@ -37,7 +40,7 @@ def test_each_policy_runs_under_its_own_datas_simulator(tmp_path):
     params = {"checkpoint_ids": list(checkpoints.values()), "episodes": 6, "seed": 3, "base_seed": 100}
     with sessions.begin() as session:
         job_id = create_job(session, "evaluate", params).id
-    run_evaluation(sessions, job_id, params, on_progress=lambda share: None, check=lambda: None)
+    run_evaluation(sessions, job_id, params, on_progress=lambda share: None, check=lambda: None, worker="w")
     with sessions() as session:
         ran = session.execute(select(EvaluationEpisode.checkpoint_id, Episode.sim_config)
                               .join(Episode, Episode.id == EvaluationEpisode.episode_id)).all()
@@ -49,16 +52,24 @@ def test_each_policy_runs_under_its_own_datas_simulator(tmp_path):
         [(c, f"s{size}", sum(1 for c2, _ in ran if c2 == c)) for size, c in checkpoints.items()]
 
 
-def test_shards_of_a_job_store_what_one_process_stores(tmp_path):
-    """Scene and policy depend on the rollout's index alone, so shards (k, n) run by n
-    processes make the same rollouts as one process, each index once."""
+def test_workers_sharing_a_job_store_what_one_worker_stores(tmp_path):
+    """Scene and policy depend on the rollout's index alone, so two workers claiming rollouts
+    of one job as they go (one of them taking over a dead worker's stale claim) make the same
+    rollouts as one worker, each index once."""
     sessions, checkpoints = two_policies(tmp_path)
     params = {"checkpoint_ids": list(checkpoints.values()), "episodes": 5, "seed": 4, "base_seed": 200}
     with sessions.begin() as session:
-        whole, sharded = create_job(session, "evaluate", params).id, create_job(session, "evaluate", params).id
-    run_evaluation(sessions, whole, params, on_progress=lambda share: None, check=lambda: None)
-    for shard in ((1, 2), (0, 2)):
-        run_evaluation(sessions, sharded, params, on_progress=lambda share: None, check=lambda: None, shard=shard)
+        whole, shared = create_job(session, "evaluate", params).id, create_job(session, "evaluate", params).id
+        session.add(RolloutClaim(job_id=shared, index=2, worker="dead", claimed_at=utcnow() - timedelta(seconds=60)))
+    run_evaluation(sessions, whole, params, on_progress=lambda share: None, check=lambda: None, worker="solo")
+    progress: list[float] = []
+    helper = threading.Thread(target=run_evaluation, args=(sessions, shared, params), kwargs={
+        "on_progress": lambda share: None, "check": lambda: None, "worker": "helper", "wait": False,
+        "claim_timeout_s": 30})
+    helper.start()
+    run_evaluation(sessions, shared, params, on_progress=progress.append, check=lambda: None, worker="owner",
+                   claim_timeout_s=30)
+    helper.join()
 
     def rollouts(job_id):
         with sessions() as session:
@@ -68,5 +79,10 @@ def test_shards_of_a_job_store_what_one_process_stores(tmp_path):
                                    .where(EvaluationEpisode.job_id == job_id)
                                    .order_by(EvaluationEpisode.index)).all()
 
-    assert [r.index for r in rollouts(sharded)] == list(range(5))
-    assert rollouts(sharded) == rollouts(whole)
+    assert [r.index for r in rollouts(shared)] == list(range(5))
+    assert rollouts(shared) == rollouts(whole)
+    with sessions() as session:
+        players = dict(session.execute(select(RolloutClaim.index, RolloutClaim.worker)
+                                       .where(RolloutClaim.job_id == shared)).all())
+    assert set(players.values()) <= {"owner", "helper"} and players[2] != "dead", "the stale claim was taken over"
+    assert progress and progress[-1] <= 1.0
