@@ -89,6 +89,24 @@ class EpisodeOut(BaseModel):
     trash_reason: str | None
 
 
+class StepAction(BaseModel):
+    dx: float
+    dy: float
+    dz: float
+    gripper: float
+    terminate: float
+
+
+class EpisodeStep(BaseModel):
+    index: int
+    action: StepAction
+    reward: float = Field(description="the simulator's reward as recorded (datasets recompute theirs from their label source)")
+    phase: str
+    terminal: bool
+    lift_fraction: float = Field(description="of the shirt, after the step")
+    gripper_closed: bool = Field(description="after the step")
+
+
 class TrashIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
     reason: Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, max_length=255)] = Field(
@@ -202,6 +220,13 @@ class EpisodeLabel(BaseModel):
     votes: int
     success_votes: int
     round: int = Field(description="1 for the first three votes, +1 per admin reopen; 0: not queued")
+
+
+class EpisodeDetail(BaseModel):
+    """One episode to scrub through (`GET /episodes/{id}/steps`)."""
+    episode: EpisodeOut
+    steps: list[EpisodeStep]
+    label: EpisodeLabel | None = Field(description="votes and the majority once decided; researchers and admins only")
 
 
 class ReopenIn(BaseModel):

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
-from sqlalchemy import func, select
+from sqlalchemy import Select, exists, func, select
 from sqlalchemy.orm import Session, selectinload
 
-from app.db.models import ROLES, SYSTEM_ACCOUNTS, Dataset, DatasetEpisode, Episode, Frame, User
+from app.db.models import ROLES, SYSTEM_ACCOUNTS, Dataset, DatasetEpisode, Episode, Frame, KeyEvent, Step, User
 
 
 def get_or_create_user(session: Session, name: str, role: str = "operator") -> User:
@@ -42,18 +43,66 @@ def resumable_episode_ids(session: Session, operator_id: int) -> list[int]:
         Episode.operator_id == operator_id, Episode.status == "incomplete").order_by(Episode.id)))
 
 
-def list_episodes(session: Session, protocol: str | None = None,
-                  statuses: Sequence[str] | None = None, trashed: bool | None = False) -> list[Episode]:
-    """Episodes by id, with operator and key events loaded; out of the trash (`trashed` False),
-    in it (True) or both (None)."""
-    query = select(Episode).options(selectinload(Episode.key_events)).order_by(Episode.id)
-    if trashed is not None:
-        query = query.where(Episode.trashed_at.is_not(None) if trashed else Episode.trashed_at.is_(None))
-    if protocol is not None:
-        query = query.where(Episode.protocol == protocol)
-    if statuses is not None:
-        query = query.where(Episode.status.in_(statuses))
+@dataclass(frozen=True)
+class EpisodeFilter:
+    """What the episode lists can be narrowed to (None: any)."""
+
+    protocol: str | None = None
+    statuses: Sequence[str] | None = None
+    trashed: bool | None = False  # False: out of the trash, True: in it, None: both
+    operator_id: int | None = None
+    key_event: str | None = None  # holds at least one key event of this kind
+    dataset_id: int | None = None  # a member of this dataset version
+    success: bool | None = None  # the simulator's verdict
+
+
+def _filtered(query: Select, where: EpisodeFilter) -> Select:
+    if where.protocol is not None:
+        query = query.where(Episode.protocol == where.protocol)
+    if where.statuses is not None:
+        query = query.where(Episode.status.in_(list(where.statuses)))
+    if where.trashed is not None:
+        query = query.where(Episode.trashed_at.is_not(None) if where.trashed else Episode.trashed_at.is_(None))
+    if where.operator_id is not None:
+        query = query.where(Episode.operator_id == where.operator_id)
+    if where.key_event is not None:
+        query = query.where(exists().where(KeyEvent.episode_id == Episode.id, KeyEvent.kind == where.key_event))
+    if where.dataset_id is not None:
+        query = query.where(exists().where(DatasetEpisode.episode_id == Episode.id,
+                                           DatasetEpisode.dataset_id == where.dataset_id))
+    if where.success is not None:
+        query = query.where(Episode.success.is_(where.success))
+    return query
+
+
+def list_episodes(session: Session, protocol: str | None = None, statuses: Sequence[str] | None = None,
+                  trashed: bool | None = False, where: EpisodeFilter | None = None,
+                  limit: int | None = None, offset: int = 0) -> list[Episode]:
+    """Episodes by id, with operator and key events loaded, narrowed by `where` (or by
+    protocol, statuses and trash alone), a page of `limit` from `offset` if given."""
+    where = where or EpisodeFilter(protocol, statuses, trashed)
+    query = (_filtered(select(Episode), where).options(selectinload(Episode.key_events))
+             .order_by(Episode.id).offset(offset).limit(limit))
     return list(session.scalars(query))
+
+
+def count_episodes(session: Session, where: EpisodeFilter) -> int:
+    return session.scalar(_filtered(select(func.count(Episode.id)), where))
+
+
+def episode_steps(session: Session, episode_id: int) -> list[dict]:
+    """Each step of an episode as the episode browser shows it: the action, the reward and
+    phase stored with it, and the lift fraction and gripper state after it."""
+    rows = session.execute(
+        select(Step.index, Step.dx, Step.dy, Step.dz, Step.gripper, Step.terminate, Step.reward, Step.phase,
+               Step.terminal, Step.info, Frame.gripper_closed)
+        .join(Frame, (Frame.episode_id == Step.episode_id) & (Frame.index == Step.index + 1))
+        .where(Step.episode_id == episode_id).order_by(Step.index)).all()
+    return [{"index": r.index, "action": {"dx": r.dx, "dy": r.dy, "dz": r.dz, "gripper": r.gripper,
+                                          "terminate": r.terminate},
+             "reward": r.reward, "phase": r.phase, "terminal": r.terminal,
+             "lift_fraction": float((r.info or {}).get("lift_fraction", 0.0)), "gripper_closed": r.gripper_closed}
+            for r in rows]
 
 
 def next_dataset_version(session: Session, name: str) -> int:

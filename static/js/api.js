@@ -5,13 +5,23 @@ const KEY = "vbt-token";
 export const token = () => localStorage.getItem(KEY);
 export const setToken = (value) => (value ? localStorage.setItem(KEY, value) : localStorage.removeItem(KEY));
 
-export async function api(path, options = {}) {
+async function request(path, options) {
   const headers = { "Content-Type": "application/json", ...(options.headers || {}) };
   if (token()) headers.Authorization = `Bearer ${token()}`;
   const response = await fetch(`/api${path}`, { ...options, headers });
   const body = response.status === 204 ? null : await response.json();
   if (!response.ok) throw Object.assign(new Error(describe(body?.detail) ?? response.statusText), { status: response.status });
-  return body;
+  return { body, response };
+}
+
+export async function api(path, options = {}) {
+  return (await request(path, options)).body;
+}
+
+// A page of a list endpoint and how many items match in all (its X-Total-Count header).
+export async function apiPage(path) {
+  const { body, response } = await request(path, {});
+  return { items: body, total: Number(response.headers.get("X-Total-Count") ?? body.length) };
 }
 
 // FastAPI's validation errors are a list of {loc, msg}: name each field.

@@ -126,7 +126,7 @@ function eventMarkers(events) {
 async function showFrames(episodeId, step) {
   $("frame-step").textContent = step;
   for (const camera of ["wrist", "overhead"]) {
-    setImage($(`frame-${camera}`), await image(`/api/research/episodes/${episodeId}/frames/${step}/${camera}`));
+    setImage($(`frame-${camera}`), await image(`/api/episodes/${episodeId}/frames/${step}/${camera}`));
   }
 }
 

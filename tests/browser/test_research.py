@@ -106,3 +106,57 @@ def test_train_from_the_page_then_inspect_values(browser, server):
             assert server.vote(voter, item["key"], False)[0] == 201
     page.wait_for_function("document.querySelector('#eval-rows tr td:nth-child(9)').textContent === '2'")
     assert page.text_content("#eval-rows tr td:nth-child(10)") == "0.0% ± 0.0"
+
+
+def test_researcher_scrubs_an_episode_in_the_episode_browser(browser, server):
+    """After the training and evaluation above: filter, open an episode, step with the arrow
+    keys, play with space, see its key events on the timeline and a checkpoint's Q and V."""
+    token = server.add_user("eve-browser", "researcher")
+    vbt_missed = [e for e in server.request("GET", "/api/episodes?protocol=vbt", token)[1]
+                  if any(k["kind"] == "missed_grasp" for k in e["key_events"])]
+    page = browser.new_page(viewport={"width": 1300, "height": 1000})
+    page.goto(server.api + "/episodes.html")
+    page.fill("#token", token)
+    page.click("#login-form button")
+    page.wait_for_selector("#browser:not([hidden])")
+    page.select_option("#f-protocol", "vbt")
+    page.select_option("#f-event", "missed_grasp")
+    page.click("#filters button")
+    page.wait_for_function(f"document.querySelectorAll('#episode-rows tr').length === {len(vbt_missed)}")
+    assert page.text_content("#count").startswith(f"{len(vbt_missed)} episode(s) match")
+    episode = vbt_missed[0]
+    page.click(f"#episode-rows tr[data-id='{episode['id']}']")
+    page.wait_for_selector("#v-wrist[data-step='0']")
+    assert page.text_content("#v-steps") == str(episode["num_steps"])
+    marks = page.eval_on_selector_all("#timeline line.event", "ls => ls.map(l => l.dataset.kind)")
+    assert sorted(marks) == sorted(k["kind"] for k in episode["key_events"])
+    requested = []
+    page.on("request", lambda request: requested.append(request.url))
+    page.click("#v-summary")  # focus out of the form
+    for _ in range(3):
+        page.keyboard.press("ArrowRight")
+    page.wait_for_selector("#v-wrist[data-step='3']")
+    assert any(url.endswith(f"/api/episodes/{episode['id']}/frames/3/overhead") for url in requested)
+    page.keyboard.press(" ")
+    page.wait_for_function("Number(document.querySelector('#v-step').textContent) > 6")
+    page.keyboard.press(" ")
+    assert page.text_content("#v-playing") == "paused"
+
+    page.select_option("#v-checkpoint", index=1)
+    page.wait_for_selector("#timeline polyline.q")
+    points = page.get_attribute("#timeline polyline.q", "points").split()
+    assert len(points) == episode["num_steps"]  # one Q per step
+
+    rollout = server.request("GET", "/api/episodes?protocol=evaluation", token)[1][0]["id"]
+    page.goto(server.api + f"/episodes.html?episode={rollout}")
+    page.wait_for_selector("#v-wrist[data-step='0']")
+    assert page.text_content("#v-label").startswith("Labelers: failure (0 of 3 votes for success")
+    page.close()
+
+    assert server.request("GET", "/api/episodes?dataset=nope", token)[0] == 404
+    operator = server.add_user("op-nothing", "operator")
+    assert server.request("GET", "/api/episodes", operator)[1] == [], "operators see their own only"
+    assert server.request("GET", f"/api/episodes/{rollout}/steps", operator)[0] == 404
+    assert server.request("GET", f"/api/episodes/{rollout}/frames/0/wrist", operator)[0] == 404
+    labeler = server.add_user("lab-nothing", "labeler")
+    assert server.request("GET", f"/api/episodes/{rollout}/steps", labeler)[0] == 404

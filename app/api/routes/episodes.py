@@ -1,12 +1,18 @@
+"""Episodes: lists (filtered, paginated), one episode's steps and frames for the episode
+browser, and the trash. Researchers and admins see every episode, operators their own,
+labelers none (they are blinded)."""
+
+from dataclasses import replace
 from typing import Literal
 
-from fastapi import APIRouter, HTTPException, Query, status
+from fastapi import APIRouter, HTTPException, Path, Query, Response, status
 
-from app.api.deps import CurrentUser, DbId, ResearcherUser, SessionDep
-from app.api.schemas import EpisodeOut, EpisodeStatus, TrashIn
-from app.db import trash
-from app.db.models import PROTOCOLS, Episode
-from app.db.queries import list_episodes
+from app.api.deps import MAX_ID, CurrentUser, DbId, ResearcherUser, SessionDep
+from app.api.schemas import EpisodeDetail, EpisodeLabel, EpisodeOut, EpisodeStatus, TrashIn
+from app.db import trash, votes
+from app.db.models import CAMERAS, PROTOCOLS, Episode
+from app.db.queries import (EpisodeFilter, count_episodes, episode_steps, frame_png, get_dataset, get_user,
+                            list_episodes)
 
 router = APIRouter(prefix="/episodes", tags=["episodes"])
 READERS = ("researcher", "admin")
@@ -18,22 +24,68 @@ def _visible(user, episode: Episode) -> bool:
 
 
 @router.get("", response_model=list[EpisodeOut])
-def episodes(session: SessionDep, user: CurrentUser,
+def episodes(session: SessionDep, user: CurrentUser, response: Response,
              protocol: Literal[*PROTOCOLS] | None = Query(None),
              status_: EpisodeStatus | None = Query(None, alias="status"),
-             trashed: bool = Query(False, description="list the trash instead")):
+             trashed: bool = Query(False, description="list the trash instead"),
+             operator: str | None = Query(None, max_length=64, description="recorded by this user"),
+             key_event: str | None = Query(None, max_length=32, description="holding a key event of this kind"),
+             dataset: str | None = Query(None, max_length=128, description="in this dataset (its latest version)"),
+             success: bool | None = Query(None, description="the simulator's verdict"),
+             limit: int = Query(1000, ge=1, le=1000), offset: int = Query(0, ge=0, le=MAX_ID)):
+    """A page of episodes (oldest first); the header X-Total-Count says how many match.
+    Operators see their own only; labelers none (they are blinded)."""
     if user.role == "labeler":
         raise HTTPException(status.HTTP_403_FORBIDDEN, "labelers see episodes only through the labeling queue")
-    found = list_episodes(session, protocol, [status_] if status_ else None, trashed)
-    return [e for e in found if _visible(user, e)]
+    where = EpisodeFilter(protocol, [status_] if status_ else None, trashed, key_event=key_event, success=success)
+    if user.role not in READERS:
+        where = replace(where, operator_id=user.id)
+    if operator is not None:
+        found = get_user(session, operator)
+        if found is None or (where.operator_id is not None and found.id != where.operator_id):
+            response.headers["X-Total-Count"] = "0"
+            return []
+        where = replace(where, operator_id=found.id)
+    if dataset is not None:
+        try:
+            where = replace(where, dataset_id=get_dataset(session, dataset).id)
+        except LookupError as error:
+            raise HTTPException(status.HTTP_404_NOT_FOUND, str(error).strip("'\"")) from None
+    response.headers["X-Total-Count"] = str(count_episodes(session, where))
+    return list_episodes(session, where=where, limit=limit, offset=offset)
 
 
-@router.get("/{episode_id}", response_model=EpisodeOut)
-def episode(episode_id: DbId, session: SessionDep, user: CurrentUser):
+def _visible_episode(session, user, episode_id: int) -> Episode:
     found = session.get(Episode, episode_id)
     if found is None or not _visible(user, found):
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"episode {episode_id}: not found")
     return found
+
+
+@router.get("/{episode_id}", response_model=EpisodeOut)
+def episode(episode_id: DbId, session: SessionDep, user: CurrentUser):
+    return _visible_episode(session, user, episode_id)
+
+
+@router.get("/{episode_id}/steps", response_model=EpisodeDetail)
+def episode_detail(episode_id: DbId, session: SessionDep, user: CurrentUser) -> EpisodeDetail:
+    """Every step, for the episode browser; the votes and label for researchers and admins."""
+    found = _visible_episode(session, user, episode_id)
+    label = votes.episode_label(session, episode_id) if user.role in READERS else None
+    return EpisodeDetail(episode=EpisodeOut.model_validate(found), steps=episode_steps(session, episode_id),
+                         label=None if label is None else EpisodeLabel.model_validate(label))
+
+
+@router.get("/{episode_id}/frames/{index}/{camera}", response_class=Response,
+            responses={200: {"content": {"image/png": {}}}})
+def frame(episode_id: DbId, session: SessionDep, user: CurrentUser, index: int = Path(ge=0, le=MAX_ID),
+          camera: Literal[*CAMERAS] = Path()) -> Response:
+    """Observation `index` (0: the first) of either camera, as stored."""
+    _visible_episode(session, user, episode_id)
+    png = frame_png(session, episode_id, index, camera)
+    if png is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"episode {episode_id}: no frame {index}")
+    return Response(png, media_type="image/png", headers={"Cache-Control": "private, max-age=3600"})
 
 
 def _moved(session, move) -> Episode:
