@@ -8,7 +8,8 @@ from dataclasses import dataclass
 from sqlalchemy import Select, exists, func, select
 from sqlalchemy.orm import Session, selectinload
 
-from app.db.models import ROLES, SYSTEM_ACCOUNTS, Dataset, DatasetEpisode, Episode, Frame, KeyEvent, Step, User
+from app.db.models import (ROLES, SYSTEM_ACCOUNTS, Dataset, DatasetEpisode, Episode, Frame, KeyEvent, Step, User,
+                           utcnow)
 
 
 def get_or_create_user(session: Session, name: str, role: str = "operator") -> User:
@@ -35,6 +36,17 @@ def list_users(session: Session) -> list[User]:
 
 def get_user(session: Session, name: str) -> User | None:
     return session.scalar(select(User).where(User.name == name))
+
+
+def operator_day(session: Session, operator: str) -> tuple[int, int]:
+    """(complete episodes `operator` saved since midnight UTC, how many of them conform): the
+    cockpit tells an operator where they stand after each save."""
+    midnight = utcnow().replace(hour=0, minute=0, second=0, microsecond=0)
+    saved, conforming = session.execute(
+        select(func.count(Episode.id), func.count(Episode.id).filter(Episode.conforms.is_(True)))
+        .join(User, User.id == Episode.operator_id)
+        .where(User.name == operator, Episode.status == "complete", Episode.ended_at >= midnight)).one()
+    return saved, conforming
 
 
 def resumable_episode_ids(session: Session, operator_id: int) -> list[int]:

@@ -1,7 +1,7 @@
 """The cockpit server: one viser server, one login and TeleopSession per browser tab.
 
 Keys (viser commands): W/S move +x/-x (away from / toward the robot base), A/D +y/-y,
-R/F up/down, Space toggles the gripper, Enter terminates. Every key has a button too.
+R/F up/down, Space toggles the gripper, Enter terminates, H shows them. Every key has a button too.
 """
 
 from __future__ import annotations
@@ -30,6 +30,13 @@ MOVES = {  # hotkey: (label, unit direction)
 }
 PROTOCOL_LABELS = {"vbt": "VBT", "success": "Success", "coverage": "Coverage", "play": "Play"}
 MAX_PENDING = 8  # operator actions a tab may have queued before presses are dropped
+HELP = "\n".join([
+    "Click the 3D view first, so keys go to the cockpit, not to a button.",
+    "", "| key | does |", "|---|---|",
+    *(f"| {key} | move {label} by the step size |" for key, (label, _) in MOVES.items()),
+    "| Space | close / open the gripper |", "| Enter | finish the episode (terminate) |", "| H | this help |",
+    "", "Drag the gizmo in the 3D view to send the arm there in clipped steps. The guide above says "
+    "what the protocol wants next; Discard keeps the episode, marked discarded."])
 
 
 class Cockpit:
@@ -112,7 +119,15 @@ class Cockpit:
             gui.add_command(f"Move {label}", hotkey=key).on_trigger(lambda _, d=direction: self._move(d))
         gui.add_command("Toggle gripper", hotkey="space").on_trigger(lambda _: self._run(lambda s: s.toggle_gripper()))
         gui.add_command("Terminate", hotkey="enter").on_trigger(lambda _: self._run(lambda s: s.terminate()))
+        gui.add_command("Help: the keys", hotkey="H").on_trigger(lambda _: self._show_help())
+        gui.add_button("Help: the keys [H]").on_click(lambda _: self._show_help())
         self._refresh_resumable()
+
+    def _show_help(self) -> None:
+        """The keys, in a window over the view (H: viser's hotkeys take letters, not '?')."""
+        with self.client.gui.add_modal("Cockpit keys") as modal:
+            self.client.gui.add_markdown(HELP)
+            self.client.gui.add_button("Close").on_click(lambda _: modal.close())
 
     def _protocol_name(self) -> str:
         return {v: k for k, v in PROTOCOL_LABELS.items()}[self.protocol.value]

@@ -15,6 +15,7 @@ import numpy as np
 from sqlalchemy.exc import SQLAlchemyError
 from sqlalchemy.orm import Session, sessionmaker
 
+from app.db.queries import operator_day
 from app.db.recorder import EpisodeRecorder
 from app.services.analysis import newest_episode_values
 from vbt_core.protocols import Guide
@@ -170,7 +171,10 @@ class TeleopSession:
         conforms = result.conforms
         self.recorder.complete(result, operator_success=bool(claimed))
         verdict = "conforms" if conforms else "does NOT conform"
-        self._message = f"Episode {episode_id} saved: it {verdict}. Press New scene for the next one."
+        with self._sessions() as session:
+            today, conforming = operator_day(session, self.operator)
+        self._message = (f"Episode {episode_id} saved: it {verdict}. Yours today: {today} saved, {conforming} of them "
+                         f"conforming ({100 * conforming / today:.0f}%). Press New scene for the next one.")
         view = self.view(ended=True, conforms=conforms)
         view.extra["values"] = self.value_feedback(episode_id)
         return view

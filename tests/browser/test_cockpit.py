@@ -174,7 +174,13 @@ def field(page, label):
 def test_every_control_does_what_it_says(pages, live_server):
     token = live_server.add_user("op-controls", "operator")
     page = open_cockpit(pages, live_server, token)
-    page.get_by_text("Logged in as").wait_for()
+    page.get_by_role("button", name="Help: the keys [H]").wait_for()  # the last control built: hotkeys are bound
+    page.wait_for_timeout(500)
+    page.mouse.click(300, 450)
+    page.keyboard.press("h")
+    page.get_by_text("finish the episode (terminate)").wait_for()  # the keys, over the view
+    page.get_by_role("button", name="Close").click()
+    page.get_by_text("finish the episode (terminate)").wait_for(state="hidden")
     page.get_by_role("button", name="Start").click()
     first = wait_for(lambda: rows(live_server, "SELECT MAX(id) FROM episodes WHERE status = 'recording'")[0][0])
     page.mouse.click(300, 450)
@@ -207,6 +213,7 @@ def test_every_control_does_what_it_says(pages, live_server):
     assert round(stored_moves(live_server, second)[-1][0], 3) == -0.01, "the step slider sets the step"
     page.get_by_role("button", name="Finish (Enter)").click()
     wait_for(lambda: rows(live_server, "SELECT status FROM episodes WHERE id = ?", second)[0][0] == "complete")
+    page.get_by_text(re.compile(r"Yours today: 1 saved, [01] of them conforming")).wait_for()
 
     page.get_by_role("button", name="Random scene").click()
     drawn = page.get_by_text(re.compile(r"New scene \d+\. Pick"))

@@ -100,9 +100,10 @@ def test_the_cockpit_stores_what_collection_stores_for_the_same_play(sessions):
     session.new_scene(4)
     episode_id = session.start("vbt").episode_id
     for action in ScriptedOperator(4).actions("vbt", session.env):
-        if session.act(**action.to_dict()).ended:
+        if (view := session.act(**action.to_dict())).ended:
             break
     session.close()
+    assert "Yours today: 1 saved, 1 of them conforming (100%)" in view.message, "the scripted episode is not dana's"
     collected, want_steps, want_events = stored(sessions, collected_id)
     episode, steps, events = stored(sessions, episode_id)
     assert episode.status == "complete" and episode.success == result.success
