@@ -12,8 +12,9 @@ from typing import Annotated, Any, Literal
 from pydantic import (AfterValidator, AliasPath, BaseModel, ConfigDict, Field, PlainSerializer, StrictBool,
                       StringConstraints, model_validator)
 
-from app.db.models import (EPISODE_STATUSES, JOB_KINDS, JOB_STATUSES, LABEL_SOURCES, ROLES, SPLITS, Dataset, Job,
-                           as_utc)
+from app.db.models import (EPISODE_STATUSES, JOB_KINDS, JOB_STATUSES, LABEL_SOURCES, PROTOCOLS, ROLES, SPLITS, Dataset,
+                           Job, as_utc)
+from vbt_core.data.mixing import check_mix
 from vbt_core.study.plan import SCALES
 
 MAX_ID = 2**31 - 1  # row ids are 32-bit in the store (app/api/deps.py)
@@ -25,6 +26,7 @@ Split = Literal[*SPLITS]
 JobKind = Literal[*JOB_KINDS]
 JobStatus = Literal[*JOB_STATUSES]
 LabelSource = Literal[*LABEL_SOURCES]
+Protocol = Literal[*PROTOCOLS]
 
 
 # Every timestamp shown: ISO 8601 in UTC, with its offset ("+00:00").
@@ -111,6 +113,51 @@ class TrashIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
     reason: Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, max_length=255)] = Field(
         description="why it goes to the trash (kept in the audit trail)")
+
+
+class DatasetRequest(BaseModel):
+    """How to draw a dataset (`POST /datasets/preview` shows what it would hold)."""
+    model_config = ConfigDict(extra="forbid")
+    mix: dict[Protocol, float] = Field(description="share of the steps per protocol, each in (0, 1], summing to 1")
+    steps: int = Field(ge=1, le=10_000_000, description="steps in all, train and held-out")
+    holdout: float = Field(0.0, ge=0.0, lt=1.0, description="share of each component's episodes held out")
+    seed: int = Field(0, ge=0, le=2**31 - 1)
+    label_source: LabelSource = "simulator"
+    operator: str | None = Field(None, max_length=64, description="only this user's episodes")
+
+    @model_validator(mode="after")
+    def _mix_sums_to_one(self) -> "DatasetRequest":
+        check_mix(self.mix)
+        return self
+
+
+class DatasetCreate(DatasetRequest):
+    name: str = Field(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+class PreviewProtocol(BaseModel):
+    protocol: str
+    share: float
+    complete_episodes: int = Field(description="complete, out of the trash")
+    labelled_episodes: int = Field(description="of those, with a label under the label source")
+    usable_episodes: int = Field(description="of those, usable (Success and VBT: conforming successes only)")
+    usable_steps: int
+    needed_steps: int
+    missing_steps: int = Field(description="steps to collect before the request can be met")
+
+
+class PreviewDraw(BaseModel):
+    train_episodes: int
+    heldout_episodes: int
+    train_steps: int
+    heldout_steps: int
+    steps_by_protocol: dict[str, int]
+
+
+class DatasetPreview(BaseModel):
+    protocols: list[PreviewProtocol]
+    draw: PreviewDraw | None = Field(description="what would be drawn; null when the request cannot be met")
+    problem: str | None = Field(description="why it cannot be met")
 
 
 class DatasetOut(BaseModel):

@@ -10,7 +10,7 @@ from __future__ import annotations
 import re
 from collections.abc import Callable, Mapping, Sequence
 
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.orm import InstrumentedAttribute, Session
 
 from app.db.models import SPLITS, SYSTEM_ACCOUNTS, Dataset, DatasetEpisode, Episode, User
@@ -63,6 +63,40 @@ def usable_summaries(session: Session, protocols: Sequence[str], label_source: s
     labels = episode_labels(session, [r.id for r in rows], label_source)
     return [EpisodeSummary(r.id, r.protocol, r.num_steps) for r in rows if r.id in labels
             and (r.protocol not in SUCCESSES_ONLY or (labels[r.id] and r.conforms))]
+
+
+def preview_dataset(session: Session, mix: Mapping[str, float], steps: int, holdout: float = 0.0, seed: int = 0,
+                    label_source: str = "simulator", operator: str | None = None) -> dict:
+    """What create_dataset would draw for this request, and, per protocol of the mix, what the
+    store holds toward it (complete episodes, how many have a label under `label_source`, how
+    many of those are usable, their steps, and the steps still missing); nothing is added."""
+    if label_source not in LABELERS:
+        raise ValueError(f"label_source: expected one of {', '.join(LABELERS)}, got {label_source!r}")
+    usable = usable_summaries(session, list(mix), label_source, operator)
+    complete = dict(session.execute(
+        select(Episode.protocol, func.count()).where(Episode.protocol.in_(list(mix)), Episode.status.in_(USABLE_STATUSES),
+                                                     Episode.num_steps > 0, Episode.trashed_at.is_(None))
+        .group_by(Episode.protocol)).all())
+    ids = list(session.scalars(select(Episode.id).where(Episode.protocol.in_(list(mix)),
+                                                        Episode.status.in_(USABLE_STATUSES), Episode.trashed_at.is_(None))))
+    labelled = episode_labels(session, ids, label_source)
+    protocol_of = dict(session.execute(select(Episode.id, Episode.protocol).where(Episode.id.in_(ids))).all())
+    rows = []
+    for protocol, share in sorted(mix.items()):
+        mine = [e for e in usable if e.protocol == protocol]
+        need, have = round(share * steps), sum(e.num_steps for e in mine)
+        rows.append({"protocol": protocol, "share": share, "complete_episodes": complete.get(protocol, 0),
+                     "labelled_episodes": sum(protocol_of[i] == protocol for i in labelled),
+                     "usable_episodes": len(mine), "usable_steps": have, "needed_steps": need,
+                     "missing_steps": max(0, need - have)})
+    try:
+        plan = plan_dataset(usable, dict(mix), steps, holdout, seed)
+        draw, problem = {"train_episodes": len(plan.train), "heldout_episodes": len(plan.heldout),
+                         "train_steps": plan.train_steps, "heldout_steps": plan.heldout_steps,
+                         "steps_by_protocol": plan.steps_by_protocol}, None
+    except ValueError as error:
+        draw, problem = None, str(error)
+    return {"protocols": rows, "draw": draw, "problem": problem}
 
 
 def failure_count(session: Session, dataset: Dataset) -> int:

@@ -1,4 +1,4 @@
-// The research page's datasets: every version with how it was drawn, and Export buttons that
+// The datasets table (research and datasets pages): every version with how it was drawn, and Export buttons that
 // download it as LeRobot v3.0 (a zip of its folder) or robomimic HDF5. A download cannot send
 // the token from a plain link, so it is fetched with the token and handed to the browser whole.
 import { $, api, row, token } from "./api.js";
@@ -49,6 +49,7 @@ function exportCell(dataset) {
   return td;
 }
 
+// The datasets table (with Export buttons and a link to each one's episodes); returns the list.
 export async function showDatasets() {
   const datasets = await api("/datasets");
   $("dataset-rows").replaceChildren(...datasets.map((d) => {
@@ -57,6 +58,10 @@ export async function showDatasets() {
       `${d.heldout_steps} / ${d.heldout_episodes}`, d.label_source]);
     tr.dataset.dataset = `${d.name} v${d.version}`;
     tr.append(exportCell(d));
+    const episodes = Object.assign(document.createElement("a"), {
+      href: `/episodes.html?dataset=${encodeURIComponent(d.name)}`, textContent: "episodes" });
+    tr.lastChild.append(" ", episodes);
     return tr;
   }));
+  return datasets;
 }

@@ -168,7 +168,9 @@ login(async (user) => {
       document.createElement("option"), { value: c.id, textContent: `${c.id}: ${c.algo} on ${c.dataset} v${c.dataset_version}, step ${c.step}` })));
     $("v-values-row").hidden = false;
   }
-  const wanted = new URLSearchParams(location.search).get("episode");
+  const asked = new URLSearchParams(location.search);
+  if (asked.get("dataset")) $("f-dataset").value = asked.get("dataset");
+  const wanted = asked.get("episode");
   await showList();
   if (wanted) await openEpisode(Number(wanted));
 });

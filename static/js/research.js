@@ -72,7 +72,7 @@ async function showLosses(jobId) {
 
 $("train-form").addEventListener("submit", async (event) => {
   event.preventDefault();
-  const body = { kind: "train", dataset: $("train-dataset").value.trim(), algo: $("train-algo").value,
+  const body = { kind: "train", dataset: $("train-dataset").value, algo: $("train-algo").value,
     preset: $("train-preset").value, steps: Number($("train-steps").value), batch_size: Number($("train-batch").value) };
   try {
     if ($("train-net").value.trim()) body.net = JSON.parse($("train-net").value);
@@ -312,7 +312,10 @@ $("study-form").addEventListener("submit", async (event) => {
 
 login(async () => {
   $("research").hidden = false;
-  showDatasets().catch((error) => { $("status").textContent = error.message; });
+  showDatasets().then((datasets) => {
+    const names = [...new Set(datasets.map((d) => d.name))];
+    $("train-dataset").replaceChildren(...names.map((n) => new Option(`${n} (latest version)`, n)));
+  }).catch((error) => { $("status").textContent = error.message; });
   await refreshJobs();
   await refreshCheckpoints();
   setInterval(() => refreshJobs().catch((e) => { $("status").textContent = e.message; }), 2000);

@@ -3,7 +3,7 @@ and a held-out split by whole episodes. Pure functions over episode summaries, s
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -48,19 +48,24 @@ def parse_mix(items: Iterable[str], allowed: Sequence[str] | None = None) -> dic
             if name in mix:
                 raise ValueError(f"mix: protocol {name!r} given twice")
             try:
-                share = float(value)
+                mix[name] = float(value)
             except ValueError:
                 raise ValueError(f"mix: share of {name!r} must be a number in (0, 1], "
                                  f"got {value!r}") from None
-            if not 0.0 < share <= 1.0:
-                raise ValueError(f"mix: share of {name!r} must be in (0, 1], got {share}")
-            mix[name] = share
+    return check_mix(mix)
+
+
+def check_mix(mix: Mapping[str, float]) -> dict[str, float]:
+    """The mix if every share is in (0, 1] and they sum to 1; ValueError naming the field."""
     if not mix:
         raise ValueError("mix: give at least one PROTOCOL=SHARE, e.g. vbt=1.0")
+    for name, share in mix.items():
+        if not 0.0 < share <= 1.0:
+            raise ValueError(f"mix: share of {name!r} must be in (0, 1], got {share}")
     total = sum(mix.values())
     if abs(total - 1.0) > SHARE_TOLERANCE:
         raise ValueError(f"mix: shares must sum to 1, got {total:g}")
-    return mix
+    return dict(mix)
 
 
 def select_steps(episodes: Sequence[EpisodeSummary], budget: int,

@@ -1,4 +1,5 @@
-"""Datasets for researchers: every version, one version in full, and its export as LeRobot
+"""Datasets for researchers: every version, a preview of one before it is drawn, drawing it,
+one version in full, and its export as LeRobot
 v3.0 (a zip of the dataset folder) or robomimic HDF5, streamed from the file the first
 request for that version, split and format wrote (app/services/export.py)."""
 
@@ -10,8 +11,8 @@ from fastapi import APIRouter, HTTPException, Query, Request, status
 from fastapi.responses import FileResponse
 
 from app.api.deps import MAX_ID, ResearcherUser, SessionDep
-from app.api.schemas import DatasetDetail, DatasetOut
-from app.db.datasets import dataset_members
+from app.api.schemas import DatasetCreate, DatasetDetail, DatasetOut, DatasetPreview, DatasetRequest
+from app.db.datasets import create_dataset, dataset_members, preview_dataset
 from app.db.queries import get_dataset, list_datasets
 from app.services.export import EXPORT_SPLITS, FORMATS, ExportRequest, cached_export
 
@@ -27,6 +28,24 @@ def _not_found(error: LookupError) -> HTTPException:
 def datasets(session: SessionDep, _: ResearcherUser):
     """Every version of every dataset, by name then version."""
     return list_datasets(session)
+
+
+@router.post("/preview", response_model=DatasetPreview)
+def preview(body: DatasetRequest, session: SessionDep, _: ResearcherUser):
+    """What a dataset drawn this way would hold, and what the store lacks for it; creates nothing."""
+    return preview_dataset(session, **body.model_dump())
+
+
+@router.post("", response_model=DatasetOut, status_code=status.HTTP_201_CREATED)
+def create(body: DatasetCreate, session: SessionDep, _: ResearcherUser):
+    """The next version of dataset `name`, drawn as asked; 409 when the store cannot meet it."""
+    request = body.model_dump()
+    try:
+        dataset = create_dataset(session, request.pop("name"), **request)
+    except ValueError as error:
+        raise HTTPException(status.HTTP_409_CONFLICT, str(error)) from None
+    session.commit()
+    return dataset
 
 
 @router.get("/{name}", response_model=DatasetDetail)

@@ -1,0 +1,69 @@
+// The datasets page: every dataset (Export, its episodes), and a form that builds one, with a
+// live preview of what it would hold and what the store still lacks, before anything is made.
+import { $, api, login, row } from "./api.js";
+import { showDatasets } from "./datasets.js";
+
+const PROTOCOLS = ["vbt", "success", "coverage", "play"];
+let pending = null; // the debounce timer of the preview
+let asked = 0; // previews in flight: only the last one asked is shown
+
+function request() {
+  const mix = {};
+  for (const p of PROTOCOLS) {
+    const share = Number($(`share-${p}`).value);
+    if (share > 0) mix[p] = share;
+  }
+  return { mix, steps: Number($("build-steps").value), holdout: Number($("build-holdout").value),
+    seed: Number($("build-seed").value), label_source: $("build-labels").value };
+}
+
+async function preview() {
+  const mine = ++asked;
+  let result;
+  try {
+    result = await api("/datasets/preview", { method: "POST", body: JSON.stringify(request()) });
+  } catch (error) {
+    if (mine !== asked) return;
+    $("preview-rows").replaceChildren();
+    $("preview-draw").textContent = `Not a valid request: ${error.message}`;
+    $("build-create").disabled = true;
+    return;
+  }
+  if (mine !== asked) return;
+  $("preview-rows").replaceChildren(...result.protocols.map((p) => {
+    const tr = row([p.protocol, p.share, p.complete_episodes, p.labelled_episodes, p.usable_episodes,
+      p.usable_steps, p.needed_steps, p.missing_steps]);
+    if (p.missing_steps) tr.lastChild.className = "missing";
+    return tr;
+  }));
+  const d = result.draw;
+  $("preview-draw").textContent = d
+    ? `It would hold ${d.train_episodes} train episodes (${d.train_steps} steps) and ${d.heldout_episodes} held out `
+      + `(${d.heldout_steps} steps): ${Object.entries(d.steps_by_protocol).map(([p, n]) => `${p} ${n}`).join(", ")}.`
+    : `It cannot be drawn yet: ${result.problem}.`;
+  $("build-create").disabled = !d;
+}
+
+function schedule() {
+  clearTimeout(pending);
+  pending = setTimeout(preview, 250);
+}
+
+$("build").addEventListener("input", schedule);
+$("build").addEventListener("submit", async (event) => {
+  event.preventDefault();
+  try {
+    const made = await api("/datasets", { method: "POST", body: JSON.stringify({ ...request(), name: $("build-name").value.trim() }) });
+    $("build-status").textContent = `Created ${made.name} v${made.version}: ${made.train_episodes} train and `
+      + `${made.heldout_episodes} held-out episodes.`;
+    await showDatasets();
+  } catch (error) {
+    $("build-status").textContent = `Could not create: ${error.message}`;
+  }
+});
+
+login(async () => {
+  $("datasets").hidden = false;
+  await showDatasets();
+  await preview();
+});
