@@ -37,7 +37,8 @@ def reproduce(args: argparse.Namespace) -> int:
 
     try:
         study = Study(settings.database_url, settings.data_dir, scale, out, seed=args.seed,
-                      train_overrides=dict(args.train), workers=args.workers or os.cpu_count() or 1,
+                      train_overrides=dict(args.train), only=tuple(args.only),
+                      workers=args.workers or os.cpu_count() or 1,
                       on_progress=progress)
         report = study.run(until=args.until)
     except ValueError as error:
@@ -58,6 +59,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                                     "<data dir>/study-<scale>, the research page's too)")
     parser.add_argument("--train", action="append", type=_override, default=[], metavar="FIELD=VALUE",
                         help="a TrainConfig field for every model, e.g. beta=3 (a lever; use its own --out)")
+    parser.add_argument("--only", action="append", default=[], metavar="DATASET/ALGO",
+                        help="run only this model of the grid, e.g. vbt/iql (repeat for more): a lever "
+                             "tried on the models whose claims did not hold, with its own --out")
     parser.add_argument("--workers", type=int, default=None,
                         help="processes for collection and evaluation rollouts (default: CPU count)")
     parser.add_argument("--until", choices=STAGES, default=None, help="stop after this stage")

@@ -50,7 +50,7 @@ from vbt_core.sim import ShirtGraspEnv, SimConfig
 from vbt_core.study import figures
 from vbt_core.study.claims import paper_claims
 from vbt_core.study.folder import FIGURES
-from vbt_core.study.plan import DATASETS, GRID, Scale
+from vbt_core.study.plan import DATASETS, Scale, grid_of, kinds_of
 from vbt_core.study.report import write_report
 
 STAGES = ("collect", "datasets", "train", "evaluate", "analyse", "report")
@@ -69,12 +69,14 @@ class Study:
     out: Path
     seed: int = 0
     train_overrides: dict = field(default_factory=dict)  # TrainConfig fields: the levers
+    only: tuple[str, ...] = ()  # the "dataset/algo" of GRID to run (none: all of it)
     workers: int = field(default_factory=lambda: os.cpu_count() or 1)
     on_progress: ProgressCallback = lambda stage, share, message: None
 
     def __post_init__(self) -> None:
         self.out = Path(self.out)
         self.out.mkdir(parents=True, exist_ok=True)
+        self.grid = grid_of(self.only)
         self.sessions = open_store(self.database_url)
         self.state = self._load_state()
 
@@ -82,11 +84,12 @@ class Study:
 
     def _load_state(self) -> dict:
         path = self.out / "state.json"
-        settings = {"scale": self.scale.to_dict(), "seed": self.seed, "train_overrides": self.train_overrides}
+        settings = {"scale": self.scale.to_dict(), "seed": self.seed, "train_overrides": self.train_overrides,
+                    "only": list(self.only)}
         if not path.exists():
             return {**settings, "done": [], "datasets": {}, "checkpoints": {}, "timings": {}}
         state = json.loads(path.read_text())
-        theirs = {k: state[k] for k in settings}
+        theirs = {k: state.get(k, []) for k in settings}  # studies from before --only ran the whole grid
         if theirs != settings:
             raise ValueError(f"out: {self.out} holds a study with other settings ({theirs}); "
                              f"resume it with those or choose another --out")
@@ -128,7 +131,7 @@ class Study:
     # -- stages -----------------------------------------------------------------------------
 
     def collect(self) -> None:
-        needed = self.scale.steps_needed()
+        needed = self.scale.steps_needed(kinds_of(self.grid))
         jobs = [(self.database_url, protocol, steps, self.scale.image_size) for protocol, steps in needed.items()]
         workers = min(self.workers, len(jobs))
         with self.sessions.begin() as session:  # before the processes, which would race to create it
@@ -142,7 +145,8 @@ class Study:
                     future.result()
 
     def datasets(self) -> None:
-        for kind, mix in DATASETS.items():
+        for kind in kinds_of(self.grid):
+            mix = DATASETS[kind]
             if kind in self.state["datasets"]:
                 continue
             name = f"study-{self.scale.name}-{kind}"
@@ -161,7 +165,7 @@ class Study:
         own share of the cores: on 2 cores, two one-thread runs side by side made 1.48x the
         grad steps per second of one run on both (bench/seeds.py; jax.vmap over seeds made
         0.55x: XLA's CPU convolutions batched over parameters are grouped convolutions)."""
-        grid, done = [(kind, algo, s) for kind, algo in GRID for s in range(self.scale.seeds)], self.state["checkpoints"]
+        grid, done = [(kind, algo, s) for kind, algo in self.grid for s in range(self.scale.seeds)], self.state["checkpoints"]
         key = "{}/{}/{}".format
         runs = sorted((run for run in grid if key(*run) not in done),
                       key=lambda run: not ALGORITHMS[run[1]].learns_q)  # the long runs first
@@ -173,7 +177,7 @@ class Study:
                 done[futures[future]] = future.result()
                 self._save_state()
                 self.on_progress("train", (i + 1) / total, f"{futures[future]} trained ({i + 1} of {total})")
-        self.state["checkpoints"] = {key(*run): done[key(*run)] for run in grid}  # GRID order, however they finished
+        self.state["checkpoints"] = {key(*run): done[key(*run)] for run in grid}  # grid order, however they finished
 
     def train_config(self, algo: str, seed_index: int):
         return train_config({"algo": algo, "steps": self.scale.grad_steps, "preset": self.scale.preset,
@@ -200,10 +204,11 @@ class Study:
     def report(self) -> None:
         results = json.loads((self.out / "results.json").read_text())
         results["timings"] = {**self.state["timings"]}
-        paths = {"table": figures.success_rates(results["table"], self.out / FIGURES["table"]),
-                 "curves": figures.value_curves(results["curves"], self.out / FIGURES["curves"]),
-                 "key_steps": figures.key_step_bars(results["key_steps"], self.out / FIGURES["key_steps"]),
-                 "histograms": figures.q_histograms(results["histograms"], self.out / FIGURES["histograms"])}
+        drawn = {"table": (figures.success_rates, results["table"]), "curves": (figures.value_curves, results["curves"]),
+                 "key_steps": (figures.key_step_bars, results["key_steps"]),
+                 "histograms": (figures.q_histograms, results["histograms"])}
+        paths = {name: draw(data, self.out / FIGURES[name]) for name, (draw, data) in drawn.items()
+                 if (data["models"] if name == "key_steps" else data)}  # a study of some models: what it has
         claims = paper_claims(results)
         results["claims"] = claims
         (self.out / "results.json").write_text(json.dumps(results, indent=1))
@@ -214,10 +219,11 @@ class Study:
     def settings(self) -> dict:
         return {"scale": self.scale.to_dict(), "seed": self.seed, "label_source": LABEL_SOURCE,
                 "train": self.train_config("iql", 0).to_dict(), "train_overrides": self.train_overrides,
+                "only": list(self.only),
                 "datasets": self.state["datasets"]}
 
     def models(self, with_q: bool = False) -> dict[str, list[int]]:
-        """"dataset/algo" -> its checkpoint ids, seed by seed, in GRID order."""
+        """"dataset/algo" -> its checkpoint ids, seed by seed, in the grid's order."""
         grouped: dict[str, list[int]] = {}
         for key, checkpoint_id in self.state["checkpoints"].items():
             kind, algo, _ = key.split("/")
@@ -266,7 +272,7 @@ class Study:
         """Fig. 6: seed 0's Q on its training and held-out transitions, with distances."""
         models, out = self.models(with_q=True), {}
         with self.sessions() as session:
-            for model in HISTOGRAM_MODELS:
+            for model in (m for m in HISTOGRAM_MODELS if m in models):
                 q = split_q_values(session, session.get(Checkpoint, models[model][0]))
                 out[model] = {**histograms(q, bins=30), "w1": float(wasserstein_distance(q["train"], q["heldout"])),
                               "ks": float(ks_2samp(q["train"], q["heldout"]).statistic)}

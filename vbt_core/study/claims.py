@@ -70,22 +70,27 @@ def overfit_claim(histograms: dict[str, dict], overfits: str, generalises: str, 
 
 
 def paper_claims(results: dict) -> list[dict]:
-    """Every claim the study can check, from `results` (app/services/reproduce.py's shape)."""
+    """Every claim the study can check, from `results` (app/services/reproduce.py's shape);
+    a study of some models only (`--only`) checks the claims about those alone."""
     table = {row["model"]: row for row in results["table"]}
-    claims = [
-        rate_claim(table, "vbt/iql", "success/bc", "Table 1: 79 +- 3% against 66 +- 4% (+13)"),
-        rate_claim(table, "vbt/iql", "success/iql", "Table 1: 79 +- 3% against 69 +- 3% (+10)"),
-        rate_claim(table, "vbt/bc", "success/bc", "Table 1: 73 +- 3% against 66 +- 4%"),
-        best_claim(table, "vbt/iql", "Table 1: VBT IQL 79%, the highest"),
+    key_steps, histograms = results["key_steps"]["models"], results["histograms"]
+    checks = [
+        ((table, "vbt/iql", "success/bc"), lambda: rate_claim(table, "vbt/iql", "success/bc",
+                                                              "Table 1: 79 +- 3% against 66 +- 4% (+13)")),
+        ((table, "vbt/iql", "success/iql"), lambda: rate_claim(table, "vbt/iql", "success/iql",
+                                                               "Table 1: 79 +- 3% against 69 +- 3% (+10)")),
+        ((table, "vbt/bc", "success/bc"), lambda: rate_claim(table, "vbt/bc", "success/bc",
+                                                             "Table 1: 73 +- 3% against 66 +- 4%")),
     ]
-    key_steps = results["key_steps"]["models"]
+    if len(table) > 1:
+        checks.append(((table, "vbt/iql"), lambda: best_claim(table, "vbt/iql", "Table 1: VBT IQL 79%, the highest")))
     for model in ("vbt/iql", "vbt/awac"):
-        claims.append(gap_claim(key_steps, model, "missed_grasp",
-                                "Fig. 5: VBT's Q at the missed grasp substantially lower than V"))
+        checks.append(((key_steps, model), lambda m=model: gap_claim(
+            key_steps, m, "missed_grasp", "Fig. 5: VBT's Q at the missed grasp substantially lower than V")))
     for model in ("success/iql", "coverage-success/iql", "play-success/iql"):
-        claims.append(gap_claim(key_steps, model, "recovery_open",
-                                "Fig. 5: the baselines have much lower Q than V at the open gripper"))
-    claims.append(overfit_claim(results["histograms"], "coverage-success/iql", "vbt/iql",
-                                "Fig. 6: Coverage+Success's Q distributions differ between train and "
-                                "held-out; VBT's do not"))
-    return claims
+        checks.append(((key_steps, model), lambda m=model: gap_claim(
+            key_steps, m, "recovery_open", "Fig. 5: the baselines have much lower Q than V at the open gripper")))
+    checks.append(((histograms, "coverage-success/iql", "vbt/iql"), lambda: overfit_claim(
+        histograms, "coverage-success/iql", "vbt/iql",
+        "Fig. 6: Coverage+Success's Q distributions differ between train and held-out; VBT's do not")))
+    return [claim() for (source, *models), claim in checks if all(m in source for m in models)]

@@ -9,6 +9,7 @@ episodes are the key-step set of Figs. 4 and 5 (the paper's had 35)."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 # Dataset kind -> mixture by share of steps. Names are store dataset names' suffixes.
@@ -28,6 +29,21 @@ GRID: tuple[tuple[str, str], ...] = (
     ("play-success", "awac"), ("play-success", "iql"),
     ("vbt", "bc"), ("vbt", "awac"), ("vbt", "iql"),
 )
+
+
+def grid_of(models: Sequence[str] = ()) -> tuple[tuple[str, str], ...]:
+    """The runs of GRID named "dataset/algo" in `models` (none named: all of it), for a study
+    of some models only, such as trying a lever on the ones whose claims did not hold."""
+    names = {f"{kind}/{algo}" for kind, algo in GRID}
+    unknown = [m for m in models if m not in names]
+    if unknown:
+        raise ValueError(f"models: {unknown} are not in the paper's grid; allowed: {', '.join(sorted(names))}")
+    return tuple(run for run in GRID if not models or f"{run[0]}/{run[1]}" in models)
+
+
+def kinds_of(grid: Sequence[tuple[str, str]]) -> tuple[str, ...]:
+    """The datasets a grid trains on, and always VBT's: its held-out episodes are Fig. 5's."""
+    return tuple(kind for kind in DATASETS if kind == "vbt" or any(k == kind for k, _ in grid))
 
 
 @dataclass(frozen=True)
@@ -51,10 +67,10 @@ class Scale:
     def holdout(self, kind: str) -> float:
         return self.vbt_heldout if kind == "vbt" else self.heldout
 
-    def steps_needed(self) -> dict[str, int]:
-        """Usable steps each protocol must have stored for every dataset to be drawn."""
+    def steps_needed(self, kinds: Sequence[str] = tuple(DATASETS)) -> dict[str, int]:
+        """Usable steps each protocol must have stored for the datasets of `kinds` to be drawn."""
         need: dict[str, int] = {}
-        for kind, mix in DATASETS.items():
+        for kind, mix in ((k, DATASETS[k]) for k in kinds):
             for protocol, share in mix.items():
                 need[protocol] = max(need.get(protocol, 0), round(share * self.total_steps(kind)))
         return need

@@ -18,6 +18,13 @@ def _mean_se(value: dict) -> str:
     return f"{value['mean']:.3f}" + ("" if value["se"] is None else f" +- {value['se']:.3f}")
 
 
+def _figure(title: str, figures: dict[str, str], name: str) -> list[str]:
+    """The figure's lines; a study of some models (`--only`) may have none to draw."""
+    if name not in figures:
+        return ["", f"({title}: not drawn; this study ran none of its models.)", ""]
+    return ["", f"![{title}]({figures[name]})", ""]
+
+
 def write_report(out: Path, results: dict, claims: list[dict], figures: dict[str, str]) -> Path:
     settings, scale = results["settings"], results["settings"]["scale"]
     lines = [f"# VBT study in simulation: scale `{scale['name']}`", ""]
@@ -33,7 +40,10 @@ def write_report(out: Path, results: dict, claims: list[dict], figures: dict[str
             ("network preset", scale["preset"]), ("batch size", train["batch_size"]),
             ("beta (advantage multiplier)", train["beta"]), ("IQL expectile", train["expectile"]),
             ("AWAC weights", train["awac_weights"]), ("gamma", train["gamma"]),
-            ("label source", settings["label_source"]), ("study seed", settings["seed"])]
+            ("label source", settings["label_source"]), ("study seed", settings["seed"]),
+            ("models", ", ".join(settings.get("only", [])) or "the paper's grid"),
+            ("levers (TrainConfig fields set for every model)",
+             ", ".join(f"{k}={v}" for k, v in settings.get("train_overrides", {}).items()) or "none")]
     lines += [f"| {name} | {value} |" for name, value in rows]
     lines += ["", "Datasets (train split / held out, in steps and episodes):", "",
               "| dataset | version | train steps | train episodes | held-out steps | held-out episodes |",
@@ -50,7 +60,7 @@ def write_report(out: Path, results: dict, claims: list[dict], figures: dict[str
     for row in results["table"]:
         seeds = ", ".join(f"s{s['seed']}: {s['successes']}/{s['rollouts']}" for s in row["seeds"])
         lines.append(f"| {model_name(row['model'])} | {_pct(row['rate'], row['se'])} | {row['rollouts']} | {seeds} |")
-    lines += ["", f"![Table 1]({figures['table']})", "",
+    lines += [*_figure("Table 1", figures, "table"),
               "## Fig. 5: Q and V at the key steps", "",
               f"Over the same {results['key_steps']['episodes']} held-out VBT episodes for every model "
               "(each model's Q and V averaged over its seeds first); mean +- s.e.", "",
@@ -59,14 +69,14 @@ def write_report(out: Path, results: dict, claims: list[dict], figures: dict[str
     for model, steps in results["key_steps"]["models"].items():
         cells = [_mean_se(steps[k][part]) for k in KEY_KINDS for part in ("q", "v", "gap")]
         lines.append(f"| {model_name(model)} | " + " | ".join(cells) + " |")
-    lines += ["", f"![Fig. 5]({figures['key_steps']})", "",
-              "## Fig. 4: Q and V over one held-out VBT episode", "", f"![Fig. 4]({figures['curves']})", "",
+    lines += [*_figure("Fig. 5", figures, "key_steps"),
+              "## Fig. 4: Q and V over one held-out VBT episode", *_figure("Fig. 4", figures, "curves"),
               "## Fig. 6: Q on train and held-out transitions", "",
               "| model | train mean Q | held-out mean Q | Wasserstein-1 | KS statistic |", "|---|---|---|---|---|"]
     for model, h in results["histograms"].items():
         lines.append(f"| {model_name(model)} | {h['train']['mean']:.3f} | {h['heldout']['mean']:.3f} | "
                      f"{h['w1']:.3f} | {h['ks']:.3f} |")
-    lines += ["", f"![Fig. 6]({figures['histograms']})", "", "## Time per stage", "",
+    lines += [*_figure("Fig. 6", figures, "histograms"), "## Time per stage", "",
               "| stage | seconds |", "|---|---|"]
     lines += [f"| {stage} | {seconds:.0f} |" for stage, seconds in results["timings"].items()]
     lines += ["", "The numbers behind every figure are in `results.json` beside this file.", ""]

@@ -7,8 +7,8 @@ from __future__ import annotations
 import pytest
 
 from vbt_core.study import SCALES
-from vbt_core.study.claims import gap_claim, overfit_claim, rate_claim
-from vbt_core.study.plan import DATASETS
+from vbt_core.study.claims import gap_claim, overfit_claim, paper_claims, rate_claim
+from vbt_core.study.plan import DATASETS, GRID, grid_of, kinds_of
 
 
 def row(successes: int, rollouts: int) -> dict:
@@ -53,3 +53,18 @@ def test_every_dataset_trains_on_the_scales_steps_and_needs_are_covered(scale):
     needed = scale.steps_needed()
     assert needed["success"] == scale.total_steps("success")  # the most any dataset draws of it
     assert needed["coverage"] == round(0.5 * scale.total_steps("coverage-success"))
+
+
+def test_a_study_of_some_models_checks_only_the_claims_about_them():
+    assert grid_of(("vbt/iql",)) == (("vbt", "iql"),) and len(grid_of()) == len(GRID)
+    with pytest.raises(ValueError, match="models: \\['vbt/dance'\\]"):
+        grid_of(("vbt/dance",))
+    assert kinds_of(grid_of(("success/bc",))) == ("success", "vbt"), "VBT's held-out episodes are Fig. 5's"
+    assert SCALES["small"].steps_needed(("vbt",)) == {"vbt": SCALES["small"].total_steps("vbt")}
+    step = {"gap": {"mean": -0.1, "se": 0.01, "n": 30}}
+    results = {"table": [{"model": "vbt/iql", **row(50, 60)}],
+               "key_steps": {"models": {"vbt/iql": {"missed_grasp": step}}}, "histograms": {}}
+    claims = paper_claims(results)
+    assert [c["claim"] for c in claims] == ["VBT IQL: Q well below V at the missed grasp"]
+    results["table"].append({"model": "success/bc", **row(30, 60)})
+    assert [c["claim"] for c in paper_claims(results)][0] == "VBT IQL succeeds more often than Success BC"
