@@ -160,6 +160,34 @@ class DatasetPreview(BaseModel):
     problem: str | None = Field(description="why it cannot be met")
 
 
+class GraspPoint(BaseModel):
+    episode_id: int
+    x: float = Field(description="metres along the shirt, in its own frame")
+    y: float = Field(description="metres across it")
+
+
+class KindRate(BaseModel):
+    kind: str | int
+    episodes: int
+    successes: int
+    success_rate: float
+
+
+class ThinKind(BaseModel):
+    fold: str
+    distractors: int
+    episodes: int
+
+
+class Coverage(BaseModel):
+    episodes: int
+    grasps: dict[str, list[GraspPoint]] = Field(description="missed_grasp and successful_grasp points")
+    shirt_outline: list[list[float]] = Field(description="the flat shirt's mesh vertices (x, y), same frame")
+    folds: list[KindRate]
+    distractors: list[KindRate]
+    thinnest: list[ThinKind] = Field(description="the scene kinds (fold, distractor count) seen least")
+
+
 class DatasetOut(BaseModel):
     """A dataset version and how it was drawn (`vbt dataset create|list --json`)."""
     model_config = ConfigDict(from_attributes=True)

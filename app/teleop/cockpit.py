@@ -103,6 +103,7 @@ class Cockpit:
             self.seed = gui.add_number("Seed", initial_value=0, min=0, step=1)
             gui.add_button("New scene").on_click(lambda _: self._run(lambda s: s.new_scene(int(self.seed.value))))
             gui.add_button("Random scene").on_click(lambda _: self._run(lambda s: s.new_scene()))
+            gui.add_button("Random thin scene").on_click(lambda _: self._run(lambda s: s.thin_scene()))
             gui.add_button("Start").on_click(lambda _: self._run(lambda s: s.start(self._protocol_name())))
             gui.add_button("Discard").on_click(lambda _: self._run(lambda s: s.discard()))
             gui.add_button("Finish (Enter)").on_click(lambda _: self._run(lambda s: s.terminate()))

@@ -18,6 +18,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from app.db.queries import operator_day
 from app.db.recorder import EpisodeRecorder
 from app.services.analysis import newest_episode_values
+from app.services.coverage import thin_seed
 from vbt_core.protocols import Guide
 from vbt_core.protocols.runner import EpisodeRunner
 from vbt_core.sim import Action, ShirtGraspEnv, SimConfig
@@ -76,6 +77,12 @@ class TeleopSession:
         self.guided, self.gripper = False, 0
         self._message = f"New scene {self.seed}. Pick a protocol and press Start."
         return self.view()
+
+    def thin_scene(self) -> View:
+        """A random scene of the kind (fold, distractor count) the store holds least of."""
+        with self._sessions() as session:
+            seed = thin_seed(session, self.env.config)
+        return self.new_scene(seed)
 
     def start(self, protocol: str) -> View:
         """Start recording `protocol` in the current scene, from where it was drawn."""

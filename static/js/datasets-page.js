@@ -62,8 +62,33 @@ $("build").addEventListener("submit", async (event) => {
   }
 });
 
+const svg = (tag, attrs) => {
+  const element = document.createElementNS("http://www.w3.org/2000/svg", tag);
+  for (const [k, v] of Object.entries(attrs)) element.setAttribute(k, v);
+  return element;
+};
+
+async function showCoverage() {
+  const c = await api("/research/coverage");
+  const points = [...c.shirt_outline.map(([x, y]) => ({ x, y, cls: "shirt", r: 1.5 })),
+    ...Object.entries(c.grasps).flatMap(([kind, list]) => list.map((p) => ({ ...p, cls: kind, r: 3 })))];
+  const xs = points.map((p) => p.x), ys = points.map((p) => p.y);
+  const [x0, x1, y0, y1] = [Math.min(...xs), Math.max(...xs), Math.min(...ys), Math.max(...ys)];
+  const scale = Math.min(400 / (x1 - x0 || 1), 280 / (y1 - y0 || 1));
+  $("grasp-plot").replaceChildren(...points.map((p) => svg("circle", {
+    class: p.cls, r: p.r, cx: 10 + (p.x - x0) * scale, cy: 290 - (p.y - y0) * scale })));
+  const pct = (r) => `${Math.round(100 * r.success_rate)}% of ${r.episodes}`;
+  $("fold-rows").replaceChildren(...c.folds.map((r) => row([r.kind, r.episodes, pct(r)])));
+  $("distractor-rows").replaceChildren(...c.distractors.map((r) => row([r.kind, r.episodes, pct(r)])));
+  $("coverage-summary").textContent = `${c.episodes} complete episodes; ${c.grasps.missed_grasp.length} missed and `
+    + `${c.grasps.successful_grasp.length} successful grasps.`;
+  $("thinnest").textContent = `Seen least (${c.thinnest[0]?.episodes ?? 0} episodes each): `
+    + c.thinnest.map((t) => `${t.fold} fold with ${t.distractors} distractor(s)`).join("; ") + ".";
+}
+
 login(async () => {
   $("datasets").hidden = false;
   await showDatasets();
   await preview();
+  await showCoverage();
 });

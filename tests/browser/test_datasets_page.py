@@ -25,6 +25,11 @@ def test_researcher_previews_and_builds_a_dataset(browser, live_server):
     page.click("#build-create")
     page.get_by_text("Created vbt-half v1").wait_for()
     page.wait_for_selector("#dataset-rows tr[data-dataset='vbt-half v1']")
+    covered = live_server.request("GET", "/api/research/coverage", token)[1]
+    page.wait_for_selector("#grasp-plot circle.missed_grasp")
+    assert page.locator("#grasp-plot circle.missed_grasp").count() == len(covered["grasps"]["missed_grasp"]) > 0
+    assert page.locator("#fold-rows tr").count() == len(covered["folds"])
+    assert page.text_content("#thinnest").startswith("Seen least (0 episodes each)")
     members = live_server.request("GET", "/api/datasets/vbt-half", token)[1]["episodes"]
     page.click("#dataset-rows tr[data-dataset='vbt-half v1'] a:text('episodes')")
     page.wait_for_function(f"document.querySelectorAll('#episode-rows tr').length === {len(members)}")

@@ -202,3 +202,14 @@ def test_a_saved_episode_shows_the_values_of_the_newest_checkpoint_with_a_q(sess
     assert values["episode_id"] == episode_id and len(values["q"]) == len(values["v"]) == 4
     assert all(np.isfinite(values["q"])) and "iql on d v1" in values["checkpoint"]
     session.close()
+
+
+def test_a_thin_scene_is_of_a_kind_the_store_holds_least_of(sessions):
+    from app.services.coverage import coverage, scene_kind
+
+    session = TeleopSession(sessions, "tess", CONFIG)
+    view = session.thin_scene()
+    with sessions() as s:
+        thinnest = {(t["fold"], t["distractors"]) for t in coverage(s)["thinnest"]}
+    assert scene_kind(view.seed, CONFIG) in thinnest and view.message.startswith(f"New scene {view.seed}.")
+    session.close()
