@@ -81,7 +81,8 @@ def authenticate(session: Session, token: str | None) -> User | None:
 
 def ensure_admin(session: Session, data_dir: Path) -> str | None:
     """On a first start (no admin yet), create `admin`, write its token to
-    data_dir/admin-token (mode 0600) and return it; otherwise None."""
+    data_dir/admin-token (mode 0600; removed at the token's first use) and return it;
+    otherwise None."""
     if session.scalar(select(User).where(User.role == "admin")) is not None:
         return None
     token = add_user(session, ADMIN_NAME, "admin")
@@ -91,3 +92,14 @@ def ensure_admin(session: Session, data_dir: Path) -> str | None:
         f.write(token + "\n")
     os.chmod(path, 0o600)
     return token
+
+
+def forget_admin_token_file(data_dir: Path, token: str) -> None:
+    """The first-start token file has done its job once that token is used: remove it, so the
+    token lives only where the admin put it."""
+    path = data_dir / ADMIN_TOKEN_FILE
+    try:
+        if path.read_text().strip() == token:
+            path.unlink()
+    except FileNotFoundError:
+        pass

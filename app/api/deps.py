@@ -9,9 +9,10 @@ from pydantic import Field
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy.orm import Session
 
-from app.auth import authenticate
+from app.auth import authenticate, forget_admin_token_file
 from app.api.schemas import MAX_ID
 from app.db.models import User
+from app.settings import get_settings
 
 bearer = HTTPBearer(auto_error=False)
 
@@ -39,6 +40,8 @@ def get_current_user(session: SessionDep,
     if user is None:
         raise HTTPException(status.HTTP_401_UNAUTHORIZED, "a valid token is required: Authorization: Bearer <token>",
                             headers={"WWW-Authenticate": "Bearer"})
+    if user.role == "admin":
+        forget_admin_token_file(get_settings().data_dir, credentials.credentials)
     return user
 
 

@@ -16,7 +16,7 @@ def test_health_is_open(live_server):
     assert status == 200 and (body["status"], body["database"], body["queued"]) == ("ok", "sqlite", 0)
 
 
-def test_first_start_wrote_the_admin_token_privately(live_server):
+def test_first_start_wrote_the_admin_token_privately_until_its_first_use(live_server):
     path = live_server.data_dir / "admin-token"
     assert stat.S_IMODE(path.stat().st_mode) == 0o600
     assert stat.S_IMODE(live_server.data_dir.stat().st_mode) == 0o700, "the store is no other local user's"
@@ -24,6 +24,7 @@ def test_first_start_wrote_the_admin_token_privately(live_server):
         assert stat.S_IMODE((live_server.data_dir / name).stat().st_mode) == 0o600, name
     status, me = live_server.request("GET", "/api/users/me", live_server.admin_token)
     assert status == 200 and me["name"] == "admin" and me["role"] == "admin"
+    assert not path.exists(), "the token's first use removes the file: it lives only where the admin keeps it"
 
 
 def test_requests_without_or_with_a_bad_token_are_refused(live_server):
