@@ -1,10 +1,11 @@
-"""Typed dependencies for the routes: a DB session, the current user, role checks."""
+"""Typed dependencies for the routes: a DB session, the current user, role checks, a page."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Annotated, Callable, Iterator
 
-from fastapi import Depends, HTTPException, Path, Request, status
+from fastapi import Depends, HTTPException, Path, Query, Request, Response, status
 from pydantic import Field
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy.orm import Session
@@ -60,3 +61,23 @@ def require_role(*roles: str) -> Callable[[User], User]:
 
 AdminUser = Annotated[User, Depends(require_role())]
 ResearcherUser = Annotated[User, Depends(require_role("researcher"))]
+
+
+@dataclass(frozen=True)
+class Page:
+    """`limit` and `offset` of a list endpoint; the response's X-Total-Count says how many match."""
+    limit: int
+    offset: int
+
+    def of(self, response: Response, items: list) -> list:
+        """This page of `items` (a list small enough to count whole: users, datasets, checkpoints)."""
+        response.headers["X-Total-Count"] = str(len(items))
+        return items[self.offset:self.offset + self.limit]
+
+
+def page(limit: int = Query(1000, ge=1, le=1000, description="items per page"),
+         offset: int = Query(0, ge=0, le=MAX_ID, description="items to skip")) -> Page:
+    return Page(limit, offset)
+
+
+PageDep = Annotated[Page, Depends(page)]

@@ -117,12 +117,17 @@ def cancel(session: Session, job_id: int, by: User | None) -> Job | None:
     return job
 
 
-def list_jobs(session: Session, kind: str | None = None, limit: int = 100) -> list[Job]:
+def list_jobs(session: Session, kind: str | None = None, limit: int = 100, offset: int = 0) -> list[Job]:
     """The newest jobs first, their metrics not loaded (lists do not show them)."""
-    query = select(Job).options(defer(Job.metrics)).order_by(Job.id.desc()).limit(limit)
+    query = select(Job).options(defer(Job.metrics)).order_by(Job.id.desc()).offset(offset).limit(limit)
     if kind is not None:
         query = query.where(Job.kind == kind)
     return list(session.scalars(query))
+
+
+def count_jobs(session: Session, kind: str | None = None) -> int:
+    query = select(func.count(Job.id))
+    return session.scalar(query if kind is None else query.where(Job.kind == kind))
 
 
 def add_checkpoint(session: Session, job_id: int | None, dataset: str, version: int, config: dict,

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, HTTPException, Query, status
+from fastapi import APIRouter, HTTPException, Query, Response, status
 
-from app.api.deps import DbId, MAX_ID, QueryId, ResearcherUser, SessionDep
+from app.api.deps import MAX_ID, DbId, PageDep, QueryId, ResearcherUser, SessionDep
 from app.api.schemas import CheckpointOut, EpisodeValues, KeyStepSummary, QHistograms
 from app.db.jobs import list_checkpoints
 from app.db.models import Checkpoint
@@ -34,8 +34,8 @@ def _computed(compute):
 
 
 @router.get("", response_model=list[CheckpointOut])
-def list_(session: SessionDep, _: ResearcherUser):
-    return list_checkpoints(session)
+def list_(session: SessionDep, _: ResearcherUser, page: PageDep, response: Response):
+    return page.of(response, list_checkpoints(session))
 
 
 KEY_STEPS_DATASET = "whose held-out vbt episodes; default the (first) checkpoint's own version"

@@ -7,10 +7,10 @@ from __future__ import annotations
 
 from typing import Literal
 
-from fastapi import APIRouter, HTTPException, Query, Request, status
+from fastapi import APIRouter, HTTPException, Query, Request, Response, status
 from fastapi.responses import FileResponse
 
-from app.api.deps import MAX_ID, ResearcherUser, SessionDep
+from app.api.deps import MAX_ID, PageDep, ResearcherUser, SessionDep
 from app.api.schemas import DatasetCreate, DatasetDetail, DatasetOut, DatasetPreview, DatasetRequest
 from app.db.datasets import create_dataset, dataset_members, preview_dataset
 from app.db.queries import get_dataset, list_datasets
@@ -25,9 +25,9 @@ def _not_found(error: LookupError) -> HTTPException:
 
 
 @router.get("", response_model=list[DatasetOut])
-def datasets(session: SessionDep, _: ResearcherUser):
+def datasets(session: SessionDep, _: ResearcherUser, page: PageDep, response: Response):
     """Every version of every dataset, by name then version."""
-    return list_datasets(session)
+    return page.of(response, list_datasets(session))
 
 
 @router.post("/preview", response_model=DatasetPreview)

@@ -5,10 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from fastapi import APIRouter, HTTPException, Query, status
+from fastapi import APIRouter, HTTPException, Query, Response, status
 from fastapi.responses import FileResponse
 
-from app.api.deps import DbId, ResearcherUser, SessionDep
+from app.api.deps import DbId, PageDep, ResearcherUser, SessionDep
 from app.api.schemas import JobIn, JobKind, JobOut, StudyOut
 from app.db import jobs
 from app.db.models import Job
@@ -34,9 +34,11 @@ def create(body: JobIn, session: SessionDep, user: ResearcherUser):
 
 
 @router.get("", response_model=list[JobOut])
-def list_(session: SessionDep, _: ResearcherUser,
+def list_(session: SessionDep, _: ResearcherUser, page: PageDep, response: Response,
           kind: JobKind | None = Query(None)):
-    return [JobOut.listed(j) for j in jobs.list_jobs(session, kind)]
+    """The newest jobs first, a page at a time."""
+    response.headers["X-Total-Count"] = str(jobs.count_jobs(session, kind))
+    return [JobOut.listed(j) for j in jobs.list_jobs(session, kind, page.limit, page.offset)]
 
 
 @router.get("/{job_id}", response_model=JobOut)

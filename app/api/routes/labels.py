@@ -9,7 +9,8 @@ from typing import Annotated, Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Path, Query, Response, status
 
-from app.api.deps import AdminUser, CurrentUser, DbId, LabelKey, QueryLabelKey, ResearcherUser, SessionDep
+from app.api.deps import (AdminUser, CurrentUser, DbId, LabelKey, PageDep, QueryLabelKey, ResearcherUser,
+                          SessionDep)
 from app.api.schemas import (Disagreement, EpisodeLabel, FrameImages, LabelItem, LabelNext, LabelStats, ReopenIn,
                              Tally, VoteIn, VoteOut)
 from app.db import label_quality, label_queue, votes
@@ -128,7 +129,7 @@ def stats(session: SessionDep, _: ResearcherUser) -> LabelStats:
 
 
 @router.get("/labels/disagreements", response_model=list[Disagreement])
-def disagreements(session: SessionDep, _: ResearcherUser) -> list[Disagreement]:
+def disagreements(session: SessionDep, _: ResearcherUser, page: PageDep, response: Response) -> list[Disagreement]:
     """Decided episodes whose votes split 2-1."""
     return [Disagreement(**{k: v for k, v in d.items() if k != "key"}, final=_images(d["key"], 0))
-            for d in label_quality.disagreements(session)]
+            for d in page.of(response, label_quality.disagreements(session))]

@@ -1,6 +1,6 @@
-from fastapi import APIRouter, HTTPException, status
+from fastapi import APIRouter, HTTPException, Response, status
 
-from app.api.deps import AdminUser, CurrentUser, SessionDep
+from app.api.deps import AdminUser, CurrentUser, PageDep, SessionDep
 from app.api.schemas import UserCreate, UserCreated, UserOut, UserToken
 from app.auth import add_user, revoke_token, rotate_token
 from app.db.models import User
@@ -15,8 +15,8 @@ def me(user: CurrentUser) -> User:
 
 
 @router.get("", response_model=list[UserOut])
-def users(session: SessionDep, _: AdminUser) -> list[User]:
-    return list_users(session)
+def users(session: SessionDep, _: AdminUser, page: PageDep, response: Response) -> list[User]:
+    return page.of(response, list_users(session))
 
 
 @router.post("", response_model=UserCreated, status_code=status.HTTP_201_CREATED)
