@@ -6,27 +6,19 @@ from __future__ import annotations
 import argparse
 
 from app.db import trash
+from app.cli.transaction import in_one_transaction
 from app.db.migrate import open_store
 from app.db.queries import list_episodes
 
 
-def _write(command: str, change):
-    """`change(session)` in one transaction; a refusal exits saying which field and why."""
-    try:
-        with open_store().begin() as session:
-            return change(session)
-    except (LookupError, ValueError) as error:  # LookupError's text comes quoted
-        raise SystemExit(f"vbt trash {command}: {str(error).strip(chr(39))}") from None
-
-
 def add(args: argparse.Namespace) -> int:
-    _write("add", lambda session: trash.trash(session, args.id, None, args.reason))
+    in_one_transaction("vbt trash add", lambda session: trash.trash(session, args.id, None, args.reason))
     print(f"Episode {args.id} is in the trash: out of the labeling queue and of new datasets.")
     return 0
 
 
 def restore(args: argparse.Namespace) -> int:
-    _write("restore", lambda session: trash.restore(session, args.id, None))
+    in_one_transaction("vbt trash restore", lambda session: trash.restore(session, args.id, None))
     print(f"Episode {args.id} is back.")
     return 0
 
@@ -39,7 +31,7 @@ def show(args: argparse.Namespace) -> int:
 
 
 def empty(args: argparse.Namespace) -> int:
-    deleted, kept = _write("empty", lambda session: trash.empty(session, None))
+    deleted, kept = in_one_transaction("vbt trash empty", lambda session: trash.empty(session, None))
     print(f"Deleted {len(deleted)} episode(s) from the store: {', '.join(map(str, deleted)) or 'none'}.")
     if kept:
         print(f"Kept {len(kept)} that datasets or A/B evaluations hold: {', '.join(map(str, kept))}.")

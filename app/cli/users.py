@@ -6,36 +6,28 @@ from __future__ import annotations
 import argparse
 
 from app.auth import add_user, revoke_token, rotate_token
+from app.cli.transaction import in_one_transaction
 from app.db.migrate import open_store
 from app.db.models import ROLES
 from app.db.queries import list_users
 
 
-def _write(command: str, change):
-    """`change(session)` in one transaction; a refusal exits saying which field and why."""
-    try:
-        with open_store().begin() as session:
-            return change(session)
-    except (LookupError, ValueError) as error:  # LookupError's text comes quoted
-        raise SystemExit(f"vbt users {command}: {str(error).strip(chr(39))}") from None
-
-
 def add(args: argparse.Namespace) -> int:
-    token = _write("add", lambda session: add_user(session, args.name, args.role))
+    token = in_one_transaction("vbt users add", lambda session: add_user(session, args.name, args.role))
     print(f"Created {args.role} {args.name!r}. Their token, shown only now:")
     print(token)
     return 0
 
 
 def rotate(args: argparse.Namespace) -> int:
-    token = _write("rotate", lambda session: rotate_token(session, args.name))
+    token = in_one_transaction("vbt users rotate", lambda session: rotate_token(session, args.name))
     print(f"New token for {args.name!r}, shown only now (the old one no longer works):")
     print(token)
     return 0
 
 
 def revoke(args: argparse.Namespace) -> int:
-    _write("revoke", lambda session: revoke_token(session, args.name))
+    in_one_transaction("vbt users revoke", lambda session: revoke_token(session, args.name))
     print(f"Revoked {args.name!r}'s token: they are disabled until `vbt users rotate {args.name}`.")
     return 0
 

@@ -82,3 +82,11 @@ export function login(start) {
   });
   if (token()) begin().catch(() => setToken(null));
 }
+
+// An SVG element with attributes (and text): the pages draw their small charts by hand.
+export function svg(tag, attrs, text) {
+  const element = document.createElementNS("http://www.w3.org/2000/svg", tag);
+  for (const [k, v] of Object.entries(attrs)) element.setAttribute(k, v);
+  if (text !== undefined) element.textContent = text;
+  return element;
+}

@@ -1,6 +1,6 @@
 // The datasets page: every dataset (Export, its episodes), and a form that builds one, with a
 // live preview of what it would hold and what the store still lacks, before anything is made.
-import { $, api, login, row } from "./api.js";
+import { $, api, login, row, svg } from "./api.js";
 import { showDatasets } from "./datasets.js";
 
 const PROTOCOLS = ["vbt", "success", "coverage", "play"];
@@ -61,12 +61,6 @@ $("build").addEventListener("submit", async (event) => {
     $("build-status").textContent = `Could not create: ${error.message}`;
   }
 });
-
-const svg = (tag, attrs) => {
-  const element = document.createElementNS("http://www.w3.org/2000/svg", tag);
-  for (const [k, v] of Object.entries(attrs)) element.setAttribute(k, v);
-  return element;
-};
 
 async function showCoverage() {
   const c = await api("/research/coverage");

@@ -2,7 +2,7 @@
 // both cameras large and a timeline of its key events, gripper toggles, lift fraction and
 // reward; with a checkpoint chosen, its Q and V run along the same timeline. Arrow keys step,
 // space plays at the control rate (10 Hz). Labelers never get here: the API refuses them.
-import { $, api, apiPage, image, login, row, setImage } from "./api.js";
+import { $, api, apiPage, image, login, row, setImage, svg } from "./api.js";
 
 const CONTROL_HZ = 10;
 const W = 800, H = 140, PAD = 10;
@@ -72,12 +72,6 @@ async function seek(index) {
   $("v-wrist").dataset.step = step;
 }
 
-const svg = (tag, attrs) => {
-  const element = document.createElementNS("http://www.w3.org/2000/svg", tag);
-  for (const [k, v] of Object.entries(attrs)) element.setAttribute(k, v);
-  return element;
-};
-
 function drawTimeline() {
   const n = shown.steps.length;
   const x = (i) => PAD + (W - 2 * PAD) * (n ? i / n : 0);
@@ -94,8 +88,7 @@ function drawTimeline() {
   });
   for (const e of shown.episode.key_events) {
     const mark = svg("line", { class: "event", x1: x(e.step), x2: x(e.step), y1: PAD, y2: H - PAD, "data-kind": e.kind });
-    mark.append(svg("title", {}));
-    mark.firstChild.textContent = `${e.kind} at step ${e.step}`;
+    mark.append(svg("title", {}, `${e.kind} at step ${e.step}`));
     parts.push(mark);
   }
   if (values) {

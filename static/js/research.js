@@ -1,7 +1,7 @@
 // The research page: start training and watch its losses, Q/V over an episode with its key
 // events and both cameras at the hovered step, key-step averages, train vs held-out Q
 // histograms, and blinded A/B evaluations. Every number comes from a GET endpoint.
-import { $, api, image, login, row, setImage } from "./api.js";
+import { $, api, image, login, row, setImage, svg } from "./api.js";
 import { showDatasets } from "./datasets.js";
 import uPlot from "/vendor/uplot/uPlot.esm.js";
 
@@ -167,15 +167,6 @@ $("value-episode").addEventListener("change", showValues);
 
 // Grouped bars, one colour per checkpoint, with +-1 s.e. whiskers: the shape of the paper's
 // key-step figure. `series` is [{label, values: [{mean, se, n}] per group}].
-const SVG = "http://www.w3.org/2000/svg";
-
-function svg(tag, attrs, text) {
-  const el = document.createElementNS(SVG, tag);
-  Object.entries(attrs).forEach(([k, v]) => el.setAttribute(k, v));
-  if (text !== undefined) el.textContent = text;
-  return el;
-}
-
 function barChart(title, groups, series) {
   const [width, height, left, top, bottom] = [340, 220, 46, 22, 34];
   const ends = series.flatMap((s) => s.values.filter((v) => v.mean !== null)

@@ -86,72 +86,78 @@ def test_resuming_an_episode_whose_last_step_ended_it_finishes_it(sessions):
     assert episode.success is False and episode.operator_success is None and episode.conforms is not None
 
 
-def test_the_cockpit_stores_what_collection_stores_for_the_same_play(sessions):
-    """One episode loop: the scripted VBT play, pressed into the cockpit, stores the same
-    actions, phases and key events as scripted collection of that scene."""
+def collected(sessions, seed: int):
+    """Scripted collection of VBT in scene `seed`: (episode id, result)."""
     from app.services.collection import collect_scripted
-    from vbt_core.protocols.scripted import ScriptedOperator
     from vbt_core.sim import ShirtGraspEnv
 
     env = ShirtGraspEnv(CONFIG)
-    [(collected_id, result)] = list(collect_scripted(sessions, env, "vbt", range(4, 5)))
+    [(episode_id, result)] = list(collect_scripted(sessions, env, "vbt", range(seed, seed + 1)))
     env.close()
-    session = TeleopSession(sessions, "dana", CONFIG)
-    session.new_scene(4)
+    return episode_id, result
+
+
+def pressed(sessions, operator: str, seed: int, before_act=lambda session, action: None):
+    """The same scripted play pressed into a cockpit session, `before_act` called before each
+    press: (episode id, the last view)."""
+    from vbt_core.protocols.scripted import ScriptedOperator
+
+    session = TeleopSession(sessions, operator, CONFIG)
+    session.new_scene(seed)
     episode_id = session.start("vbt").episode_id
-    for action in ScriptedOperator(4).actions("vbt", session.env):
+    for action in ScriptedOperator(seed).actions("vbt", session.env):
+        before_act(session, action)
         if (view := session.act(**action.to_dict())).ended:
             break
     session.close()
+    return episode_id, view
+
+
+def step_rows(steps) -> list[tuple]:
+    return [(s.index, s.dx, s.dy, s.dz, s.gripper, s.terminate, s.phase, s.reward) for s in steps]
+
+
+def test_the_cockpit_stores_what_collection_stores_for_the_same_play(sessions):
+    """One episode loop: the scripted VBT play, pressed into the cockpit, stores the same
+    actions, phases and key events as scripted collection of that scene."""
+    collected_id, result = collected(sessions, 4)
+    episode_id, view = pressed(sessions, "dana", 4)
     assert "Yours today: 1 saved, 1 of them conforming (100%)" in view.message, "the scripted episode is not dana's"
-    collected, want_steps, want_events = stored(sessions, collected_id)
+    collected_episode, want_steps, want_events = stored(sessions, collected_id)
     episode, steps, events = stored(sessions, episode_id)
     assert episode.status == "complete" and episode.success == result.success
-    assert collected.conforms is episode.conforms is result.conforms is True, "the protocol's verdict is stored"
+    assert collected_episode.conforms is episode.conforms is result.conforms is True, "the protocol's verdict is stored"
     assert {k for _, k in want_events} >= {"missed_grasp", "recovery_open", "successful_grasp"}
-    assert events == want_events
-    assert [(s.dx, s.dy, s.dz, s.gripper, s.terminate, s.phase) for s in steps] == \
-        [(s.dx, s.dy, s.dz, s.gripper, s.terminate, s.phase) for s in want_steps]
+    assert events == want_events and step_rows(steps) == step_rows(want_steps)
 
 
 def test_a_step_the_store_refuses_is_undone_and_retried_with_no_hole(sessions):
     """The store fails twice mid-episode (a real SQLite error, from a trigger): each time the
     operator is told, the simulator and the guide go back to before the step, and the retry
     stores it; the episode is step for step the one collection stores for that play."""
-    from app.services.collection import collect_scripted
-    from vbt_core.protocols.scripted import ScriptedOperator
-    from vbt_core.sim import ShirtGraspEnv
-
-    env = ShirtGraspEnv(CONFIG)
-    [(collected_id, _)] = list(collect_scripted(sessions, env, "vbt", range(4, 5)))
-    env.close()
-    session = TeleopSession(sessions, "erin", CONFIG)
-    session.new_scene(4)
-    episode_id = session.start("vbt").episode_id
+    collected_id, _ = collected(sessions, 4)
     failed = []
-    for action in ScriptedOperator(4).actions("vbt", session.env):
+
+    def fail_once(session, action):
         index = session.env.step_count
-        if index in (5, 12) and index not in failed:
-            with sessions.begin() as s:
-                s.execute(text('CREATE TRIGGER fail_step BEFORE INSERT ON steps WHEN NEW."index" = '
-                               f"{index} BEGIN SELECT RAISE(ABORT, 'disk I/O error (injected)'); END"))
-            phases = list(session.runner.protocol.phase_per_step)
-            with pytest.raises(StepNotStored, match=f"step {index} was not stored.*try again"):
-                session.act(**action.to_dict())
-            assert session.view().step == index and session.runner.protocol.phase_per_step == phases
-            with sessions.begin() as s:
-                s.execute(text("DROP TRIGGER fail_step"))
-            failed.append(index)
-        if session.act(**action.to_dict()).ended:
-            break
-    session.close()
+        if index not in (5, 12) or index in failed:
+            return
+        with sessions.begin() as s:
+            s.execute(text('CREATE TRIGGER fail_step BEFORE INSERT ON steps WHEN NEW."index" = '
+                           f"{index} BEGIN SELECT RAISE(ABORT, 'disk I/O error (injected)'); END"))
+        phases = list(session.runner.protocol.phase_per_step)
+        with pytest.raises(StepNotStored, match=f"step {index} was not stored.*try again"):
+            session.act(**action.to_dict())
+        assert session.view().step == index and session.runner.protocol.phase_per_step == phases
+        with sessions.begin() as s:
+            s.execute(text("DROP TRIGGER fail_step"))
+        failed.append(index)
+
+    episode_id, _ = pressed(sessions, "erin", 4, before_act=fail_once)
     assert failed == [5, 12]
     _, want_steps, want_events = stored(sessions, collected_id)
     episode, steps, events = stored(sessions, episode_id)
-    assert episode.status == "complete" and [s.index for s in steps] == list(range(len(want_steps)))
-    assert events == want_events
-    assert [(s.dx, s.dy, s.dz, s.gripper, s.terminate, s.phase, s.reward) for s in steps] == \
-        [(s.dx, s.dy, s.dz, s.gripper, s.terminate, s.phase, s.reward) for s in want_steps]
+    assert episode.status == "complete" and events == want_events and step_rows(steps) == step_rows(want_steps)
 
 
 def test_two_sessions_have_separate_simulators(sessions):
