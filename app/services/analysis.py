@@ -20,10 +20,41 @@ from vbt_core.learn.analysis import batch_values, first_key_steps, histograms, k
 from vbt_core.protocols.vbt import VBTProtocol
 
 CACHED_MODELS = 4
-HISTOGRAM_MAX_EPISODES = 50
+CACHED_RESULTS = 16
+# Episodes loaded at once: peak memory stays a chunk's frames (about 4 MB an episode at 96 px)
+# however large the dataset (bench/analysis.py measures it).
+CHUNK_EPISODES = 8
 
 _models: OrderedDict[tuple[str, int], Model] = OrderedDict()
+_results: OrderedDict[tuple, object] = OrderedDict()
 _lock = Lock()
+
+
+def _cached(key: tuple, compute):
+    """compute(), kept for the next same request: checkpoints and dataset versions never
+    change, so neither do values over them."""
+    with _lock:
+        if key in _results:
+            _results.move_to_end(key)
+            return _results[key]
+    value = compute()
+    with _lock:
+        _results[key] = value
+        while len(_results) > CACHED_RESULTS:
+            _results.popitem(last=False)
+    return value
+
+
+def episodes_values(session: Session, models: list[Model], episode_ids: list[int]) -> list[dict[int, tuple]]:
+    """Per model, {episode id: (Q, V)} over `episode_ids`, CHUNK_EPISODES episodes loaded at once."""
+    out: list[dict[int, tuple]] = [{} for _ in models]
+    for start in range(0, len(episode_ids), CHUNK_EPISODES):
+        chunk = episode_ids[start:start + CHUNK_EPISODES]
+        data = transitions_of(session, chunk)
+        for values, model in zip(out, models):
+            for episode_id in chunk:
+                values[episode_id] = batch_values(model, data.episode(episode_id))
+    return out
 
 
 def model_of(checkpoint: Checkpoint) -> Model:
@@ -113,28 +144,30 @@ def key_step_comparison(session: Session, checkpoints: list[Checkpoint], dataset
     key_steps = key_step_episodes(session, found)
     ids = list(key_steps)
     check_not_trained_on(session, checkpoints, ids, f"key-step episodes of {found.name} v{found.version}")
-    data = transitions_of(session, ids) if ids else None
-    summaries = []
-    for checkpoint in checkpoints:
-        values = {i: batch_values(model_of(checkpoint), data.episode(i)) for i in ids}
-        summaries.append({"checkpoint_id": checkpoint.id, "dataset": found.name, "version": found.version,
-                          "episodes": len(ids), "episode_ids": ids, "key_steps": key_step_values(values, key_steps)})
-    return summaries
+
+    def compute() -> list[dict]:
+        per_model = episodes_values(session, [model_of(c) for c in checkpoints], ids)
+        return [{"checkpoint_id": c.id, "dataset": found.name, "version": found.version, "episodes": len(ids),
+                 "episode_ids": ids, "key_steps": key_step_values(values, key_steps)}
+                for c, values in zip(checkpoints, per_model)]
+
+    return _cached(("key-steps", tuple(c.id for c in checkpoints), found.id), compute)
 
 
 def split_q_values(session: Session, checkpoint: Checkpoint) -> dict[str, np.ndarray]:
-    """Q over the checkpoint's training transitions and over its dataset's held-out ones (at
-    most HISTOGRAM_MAX_EPISODES of each)."""
+    """Q over every training transition of the checkpoint and over every held-out one of its
+    dataset, CHUNK_EPISODES episodes at a time."""
     found = get_dataset(session, checkpoint.dataset, checkpoint.dataset_version)
-    model, q = model_of(checkpoint), {}
-    for split in ("train", "heldout"):
-        ids = dataset_episode_ids(session, found.id, split)[:HISTOGRAM_MAX_EPISODES]
-        if ids:
-            data = transitions_of(session, ids)
-            q[split] = batch_values(model, data.batch(np.arange(len(data))))[0]
-        else:
-            q[split] = np.zeros(0)
-    return q
+
+    def compute() -> dict[str, np.ndarray]:
+        q = {}
+        for split in ("train", "heldout"):
+            ids = dataset_episode_ids(session, found.id, split)
+            [values] = episodes_values(session, [model_of(checkpoint)], ids)
+            q[split] = np.concatenate([values[i][0] for i in ids]) if ids else np.zeros(0)
+        return q
+
+    return _cached(("split-q", checkpoint.id), compute)
 
 
 def q_histograms(session: Session, checkpoint: Checkpoint, bins: int = 30) -> dict:

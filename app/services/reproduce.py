@@ -38,14 +38,14 @@ from app.db.jobs import claim, finish, touch, worker_tag
 from app.db.migrate import open_store
 from app.db.models import Checkpoint, Dataset, Episode, Job, User
 from app.db.queries import get_dataset, get_or_create_user
-from app.services.analysis import (check_not_trained_on, episode_values, key_step_episodes, model_of,
-                                   split_q_values, transitions_of)
+from app.services.analysis import (check_not_trained_on, episode_values, episodes_values, key_step_episodes,
+                                   model_of, split_q_values)
 from app.services.collection import SCRIPTED_OPERATOR, collect_scripted
 from app.services.evaluation import run_evaluation
 from app.services.jobs import submit_job
 from app.services.training import train_config, train_on_dataset
 from vbt_core.learn import ALGORITHMS
-from vbt_core.learn.analysis import batch_values, histograms, key_step_values
+from vbt_core.learn.analysis import histograms, key_step_values
 from vbt_core.sim import ShirtGraspEnv, SimConfig
 from vbt_core.study import figures
 from vbt_core.study.claims import paper_claims
@@ -258,10 +258,9 @@ class Study:
                 raise ValueError("vbt: the held-out split holds no episode with all three key events")
             checkpoints = {i: session.get(Checkpoint, i) for group in models.values() for i in group}
             check_not_trained_on(session, list(checkpoints.values()), ids, "key-step episodes")
-            data = transitions_of(session, ids)
             summary, curves = {}, {}
             for model, group in models.items():
-                per_seed = [{e: batch_values(model_of(checkpoints[i]), data.episode(e)) for e in ids} for i in group]
+                per_seed = episodes_values(session, [model_of(checkpoints[i]) for i in group], ids)
                 mean = {e: tuple(np.mean([values[e][part] for values in per_seed], axis=0) for part in (0, 1))
                         for e in ids}
                 summary[model] = key_step_values(mean, key_steps)

@@ -100,3 +100,19 @@ def test_an_episode_set_a_compared_checkpoint_trained_on_is_refused_naming_it(st
         with pytest.raises(analysis.TrainingOverlap, match=f"checkpoint {c1} "):
             analysis.key_step_comparison(session, [c3_row, c1_row])  # e's held out t1 is d's training
         assert analysis.key_step_comparison(session, [c1_row], "d", 1)[0]["episodes"] == 2
+
+
+def test_histograms_read_every_transition_a_chunk_at_a_time_and_keep_the_result(store, monkeypatch):
+    sessions, ids, (c1, _, _) = store
+    monkeypatch.setattr(analysis, "CHUNK_EPISODES", 2)
+    monkeypatch.setattr(analysis, "_results", type(analysis._results)())
+    with sessions() as session:
+        row = session.get(Checkpoint, c1)
+        q = analysis.split_q_values(session, row)
+        d = session.query(Dataset).filter_by(name="d").one()
+        held_out = [e.episode_id for e in session.query(DatasetEpisode).filter_by(dataset_id=d.id, split="heldout")]
+    whole = np.concatenate([curves(sessions, c1, e)[0] for e in sorted(held_out)])
+    assert len(q["heldout"]) == 6 * len(held_out) == len(whole) and len(q["train"]) == 12, "every transition"
+    np.testing.assert_allclose(np.sort(q["heldout"]), np.sort(whole), rtol=1e-5)
+    with sessions() as session:
+        assert analysis.split_q_values(session, session.get(Checkpoint, c1)) is q, "kept for the next request"
