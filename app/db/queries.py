@@ -5,11 +5,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from sqlalchemy import Select, exists, func, select
+from sqlalchemy import Select, case, exists, func, select
 from sqlalchemy.orm import Session, selectinload
 
-from app.db.models import (ROLES, SYSTEM_ACCOUNTS, Dataset, DatasetEpisode, Episode, Frame, KeyEvent, Step, User,
-                           utcnow)
+from app.db.models import (ROLES, SYSTEM_ACCOUNTS, VOTES_PER_EPISODE, Dataset, DatasetEpisode, Episode, Frame,
+                           KeyEvent, Step, User, Vote, utcnow)
 
 
 def get_or_create_user(session: Session, name: str, role: str = "operator") -> User:
@@ -66,6 +66,7 @@ class EpisodeFilter:
     key_event: str | None = None  # holds at least one key event of this kind
     dataset_id: int | None = None  # a member of this dataset version
     success: bool | None = None  # the simulator's verdict
+    label: str | None = None  # the labelers' majority: "success", "failure" or "undecided"
 
 
 def _filtered(query: Select, where: EpisodeFilter) -> Select:
@@ -84,6 +85,14 @@ def _filtered(query: Select, where: EpisodeFilter) -> Select:
                                            DatasetEpisode.dataset_id == where.dataset_id))
     if where.success is not None:
         query = query.where(Episode.success.is_(where.success))
+    if where.label is not None:
+        decided = select(Vote.episode_id).group_by(Vote.episode_id).having(func.count() == VOTES_PER_EPISODE)
+        yes = func.sum(case((Vote.success, 1), else_=0))
+        if where.label == "undecided":
+            query = query.where(Episode.id.not_in(decided))
+        else:
+            majority = yes * 2 > VOTES_PER_EPISODE if where.label == "success" else yes * 2 < VOTES_PER_EPISODE
+            query = query.where(Episode.id.in_(decided.having(majority)))
     return query
 
 

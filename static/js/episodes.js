@@ -14,7 +14,7 @@ let loading = 0; // frame requests for the step shown, so fast scrubbing shows t
 
 async function showList() {
   const query = new URLSearchParams();
-  for (const [id, key] of [["f-protocol", "protocol"], ["f-status", "status"], ["f-success", "success"],
+  for (const [id, key] of [["f-protocol", "protocol"], ["f-status", "status"], ["f-success", "success"], ["f-label", "label"],
     ["f-operator", "operator"], ["f-dataset", "dataset"], ["f-event", "key_event"]]) {
     if ($(id).value.trim()) query.set(key, $(id).value.trim());
   }

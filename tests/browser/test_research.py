@@ -149,6 +149,11 @@ def test_researcher_scrubs_an_episode_in_the_episode_browser(browser, server):
     assert len(points) == episode["num_steps"]  # one Q per step
 
     rollout = server.request("GET", "/api/episodes?protocol=evaluation", token)[1][0]["id"]
+    every = [e["id"] for e in server.request("GET", "/api/episodes", token)[1]]
+    # The voters above called every queued episode a failure, rollouts and collection alike.
+    assert [e["id"] for e in server.request("GET", "/api/episodes?label=failure", token)[1]] == every
+    assert server.request("GET", "/api/episodes?label=success", token)[1] == []
+    assert server.request("GET", "/api/episodes?label=undecided", token)[1] == []
     page.goto(server.api + f"/episodes.html?episode={rollout}")
     page.wait_for_selector("#v-wrist[data-step='0']")
     assert page.text_content("#v-label").startswith("Labelers: failure (0 of 3 votes for success")

@@ -32,12 +32,14 @@ def episodes(session: SessionDep, user: CurrentUser, response: Response,
              key_event: str | None = Query(None, max_length=32, description="holding a key event of this kind"),
              dataset: str | None = Query(None, max_length=128, description="in this dataset (its latest version)"),
              success: bool | None = Query(None, description="the simulator's verdict"),
+             label: Literal["success", "failure", "undecided"] | None = Query(None, description="the labelers' majority"),
              limit: int = Query(1000, ge=1, le=1000), offset: int = Query(0, ge=0, le=MAX_ID)):
     """A page of episodes (oldest first); the header X-Total-Count says how many match.
     Operators see their own only; labelers none (they are blinded)."""
     if user.role == "labeler":
         raise HTTPException(status.HTTP_403_FORBIDDEN, "labelers see episodes only through the labeling queue")
-    where = EpisodeFilter(protocol, [status_] if status_ else None, trashed, key_event=key_event, success=success)
+    where = EpisodeFilter(protocol, [status_] if status_ else None, trashed, key_event=key_event, success=success,
+                          label=label)
     if user.role not in READERS:
         where = replace(where, operator_id=user.id)
     if operator is not None:
