@@ -101,5 +101,5 @@ def forget_admin_token_file(data_dir: Path, token: str) -> None:
     try:
         if path.read_text().strip() == token:
             path.unlink()
-    except FileNotFoundError:
+    except OSError:  # gone already (or unreadable: then the admin removes it)
         pass

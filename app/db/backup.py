@@ -75,6 +75,9 @@ def backup(database_url: str, out: Path) -> None:
         else:
             target, env = _libpq(url)
             _run([_tool("pg_dump"), "--format=custom", "--no-owner", f"--file={partial}", target], env, "pg_dump")
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
     finally:
         os.umask(umask)
     partial.rename(out)
@@ -97,19 +100,23 @@ def restore(backup_file: Path, database_url: str) -> str:
         path = _sqlite_path(url)
         if path.exists() and path.stat().st_size and not _empty(database_url):
             raise BackupError(f"database_url: {path} holds a store already; restore goes into an empty one")
-        private_file(path)
         try:
-            with closing(sqlite3.connect(f"file:{backup_file}?mode=ro", uri=True)) as source, \
-                    closing(sqlite3.connect(path)) as target:
-                source.backup(target)
+            with closing(sqlite3.connect(f"file:{backup_file}?mode=ro", uri=True)) as source:
+                source.execute("SELECT version_num FROM alembic_version").fetchone()  # a VBT store, before any copy
+                private_file(path)
+                with closing(sqlite3.connect(path)) as target:
+                    source.backup(target)
+        except sqlite3.OperationalError as error:  # no such table
+            raise BackupError(f"backup: {backup_file} holds no VBT store ({error})") from None
         except sqlite3.DatabaseError as error:
             raise BackupError(f"backup: {backup_file} is not a SQLite store ({error})") from None
     else:
         if not _empty(database_url):
             raise BackupError("database_url: the database holds tables already; restore goes into an empty one")
         target, env = _libpq(url)
-        _run([_tool("pg_restore"), "--no-owner", "--exit-on-error", f"--dbname={target}", str(backup_file)],
-             env, "pg_restore")
+        # One transaction: a failed restore leaves the database empty, to be tried again.
+        _run([_tool("pg_restore"), "--no-owner", "--exit-on-error", "--single-transaction", f"--dbname={target}",
+              str(backup_file)], env, "pg_restore")
     if current_revision(database_url) is None:
         raise BackupError(f"backup: {backup_file} holds no VBT store (no schema revision)")
     upgrade_database(database_url)

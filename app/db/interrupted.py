@@ -36,7 +36,7 @@ def mark_interrupted(session_factory: sessionmaker[Session], timeout_s: float | 
         return session.execute(
             update(Episode).where(Episode.status == "recording",
                                   or_(Episode.heartbeat_at.is_(None), Episode.heartbeat_at < stale))
-            .values(status="incomplete", ended_at=utcnow())).rowcount
+            .values(status="incomplete", ended_at=utcnow(), recorder=None)).rowcount
 
 
 class RecordingSweeper:

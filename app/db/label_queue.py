@@ -76,9 +76,11 @@ def next_request(session: Session, user: User, skip: Sequence[str] = ()) -> Labe
 
 
 def leased(session: Session, key: str, user: User) -> LabelRequest | None:
-    """The request queued under `key` if the queue served it to `user`; else None."""
+    """The request queued under `key` if the queue served it to `user` (and it is not in the
+    trash since); else None."""
     return session.scalar(select(LabelRequest).join(LabelLease, LabelLease.request_id == LabelRequest.id)
-                          .where(LabelRequest.key == key, LabelLease.labeler_id == user.id))
+                          .join(Episode, Episode.id == LabelRequest.episode_id)
+                          .where(LabelRequest.key == key, LabelLease.labeler_id == user.id, Episode.trashed_at.is_(None)))
 
 
 def open_count(session: Session, user: User) -> int:

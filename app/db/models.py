@@ -114,8 +114,10 @@ class Episode(Base):
     started_at: Mapped[datetime] = mapped_column(default=utcnow)
     ended_at: Mapped[datetime | None]
     # When the writer of a `recording` episode last showed it was alive (each step, and the
-    # cockpit's heartbeat): app/db/interrupted.py sweeps the stale ones (migration 0012).
+    # cockpit's heartbeat): app/db/interrupted.py sweeps the stale ones (migration 0012). The
+    # writing recorder's random token: only it writes the episode's steps and its end.
     heartbeat_at: Mapped[datetime | None]
+    recorder: Mapped[str | None] = mapped_column(String(128))
     # In the trash (migration 0011): out of the labeling queue and of new datasets, still on
     # disk until `vbt trash empty`; datasets built before keep it.
     trashed_at: Mapped[datetime | None]

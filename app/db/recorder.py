@@ -13,12 +13,13 @@ transaction opens, keeping write locks short.
 
 from __future__ import annotations
 
+import secrets
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from sqlalchemy import insert, select, update
+from sqlalchemy import and_, insert, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.db.interrupted import mark_interrupted
@@ -70,6 +71,7 @@ class EpisodeRecorder:
         self.num_steps = 0
         self._ended = False
         self._spec: EnvSpec | None = None
+        self._token: str | None = None  # this recorder's mark on the episode it writes
 
     def start(self, protocol: str, seed: int, sim_config: dict, observation: Mapping[str, Any]) -> int:
         """Create the episode (status `recording`) with frame 0; return its id."""
@@ -79,17 +81,18 @@ class EpisodeRecorder:
             raise ValueError(f"protocol: expected one of {', '.join(PROTOCOLS)}, got {protocol!r}")
         spec = EnvSpec.of(sim_config)
         spec.check_observation(observation)
-        frame = frame_row(0, 0, observation)
+        frame, token = frame_row(0, 0, observation), secrets.token_hex(8)
         with self._sessions.begin() as session:
             user = get_or_create_user(session, self.operator)
             episode = Episode(protocol=protocol, operator_id=user.id, seed=int(seed),
                               sim_config=_jsonable(dict(sim_config)), status="recording",
-                              num_steps=0, heartbeat_at=utcnow())
+                              num_steps=0, heartbeat_at=utcnow(), recorder=token)
             session.add(episode)
             session.flush()
             frame["episode_id"] = episode.id
             session.execute(insert(Frame), [frame])
         self.episode_id, self.num_steps, self._ended, self._spec = episode.id, 0, False, spec
+        self._token = token
         return episode.id
 
     def record(self, step: StepRecord) -> None:
@@ -115,11 +118,11 @@ class EpisodeRecorder:
             session.execute(insert(Frame), [frame])
             if events:
                 session.execute(insert(KeyEvent), events)
-            live = session.execute(update(Episode).where(Episode.id == episode_id, Episode.status == "recording")
+            live = session.execute(update(Episode).where(self._mine(episode_id))
                                    .values(num_steps=index + 1, heartbeat_at=utcnow())).rowcount
-            if live != 1:  # the sweep took it while this writer stalled: store nothing past it
-                raise RuntimeError(f"record: episode {episode_id} is no longer recording (marked incomplete "
-                                   "after no heartbeat); resume it to go on")
+            if live != 1:
+                session.rollback()  # store nothing past the sweep
+                self._swept(episode_id, "record")
         self.num_steps = index + 1
         self._ended = step.ended
 
@@ -147,20 +150,34 @@ class EpisodeRecorder:
         if status == "complete" and (self.num_steps == 0 or success is None or lift_fraction is None):
             raise ValueError("finish: a complete episode needs at least one step, success and lift_fraction")
         with self._sessions.begin() as session:
-            session.execute(update(Episode).where(Episode.id == episode_id).values(
+            ended = session.execute(update(Episode).where(self._mine(episode_id)).values(
                 status=status, success=None if success is None else bool(success),
                 lift_fraction=None if lift_fraction is None else float(lift_fraction),
                 operator_success=None if operator_success is None else bool(operator_success),
-                conforms=None if conforms is None else bool(conforms), ended_at=utcnow()))
+                conforms=None if conforms is None else bool(conforms), ended_at=utcnow(), recorder=None)).rowcount
+        if ended != 1:
+            self._swept(episode_id, "finish")
         self.episode_id = None
 
     def interrupt(self) -> None:
-        """The writer goes away mid-episode (a closed tab): keep the episode as `incomplete`."""
+        """The writer goes away mid-episode (a closed tab): keep the episode as `incomplete`
+        (a swept one is already; one resumed elsewhere since is left alone)."""
         episode_id = self._recording("interrupt")
         with self._sessions.begin() as session:
-            session.execute(update(Episode).where(Episode.id == episode_id).values(
-                status="incomplete", ended_at=utcnow()))
+            session.execute(update(Episode).where(self._mine(episode_id)).values(
+                status="incomplete", ended_at=utcnow(), recorder=None))
         self.episode_id = None
+
+    def _mine(self, episode_id: int):
+        """The episode, while it is recording and this recorder writes it."""
+        return and_(Episode.id == episode_id, Episode.status == "recording", Episode.recorder == self._token)
+
+    def _swept(self, episode_id: int, what: str) -> None:
+        """The sweep took the episode while this writer stalled (and another tab may have
+        resumed it since): this writer lets go of it, writing nothing, and says so."""
+        self.episode_id = None
+        raise RuntimeError(f"{what}: episode {episode_id} is no longer this tab's (marked incomplete after no "
+                           "heartbeat); resume it to go on")
 
     def resume(self, episode_id: int) -> ResumedEpisode:
         """Take this operator's `incomplete` episode back to `recording`; return what it holds."""
@@ -173,8 +190,9 @@ class EpisodeRecorder:
             if episode.status != "incomplete":
                 raise ValueError(f"episode {episode_id}: is {episode.status}; only incomplete ones resume")
             # Guarded: of two tabs resuming at once, only one's UPDATE still finds it incomplete.
+            token = secrets.token_hex(8)
             taken = session.execute(update(Episode).where(Episode.id == episode_id, Episode.status == "incomplete")
-                                    .values(status="recording", ended_at=None, heartbeat_at=utcnow())
+                                    .values(status="recording", ended_at=None, heartbeat_at=utcnow(), recorder=token)
                                     .execution_options(synchronize_session=False)).rowcount
             if taken != 1:
                 raise ValueError(f"episode {episode_id}: another tab resumed it first")
@@ -187,7 +205,7 @@ class EpisodeRecorder:
                                   .order_by(Step.index.desc()).limit(1))
             protocol, seed, config = episode.protocol, episode.seed, episode.sim_config
         steps = [PastStep(dict(zip(ACTION_FIELDS, row[:5])), np.array(row[6:9]), row[5]) for row in rows]
-        self.episode_id, self.num_steps, self._ended = episode_id, len(steps), False
+        self.episode_id, self.num_steps, self._ended, self._token = episode_id, len(steps), False, token
         self._spec = EnvSpec.of(config)
         return ResumedEpisode(protocol, seed, steps, None if last is None else decode_physics(last))
 

@@ -55,10 +55,10 @@ def empty(session: Session, by: User | None) -> tuple[list[int], list[int]]:
     evaluation holds; returns (deleted ids, kept ids)."""
     held = (exists().where(DatasetEpisode.episode_id == Episode.id)
             | exists().where(EvaluationEpisode.episode_id == Episode.id))
-    trashed = select(Episode.id).where(Episode.trashed_at.is_not(None))
-    deleted = list(session.scalars(trashed.where(~held).order_by(Episode.id)))
-    kept = list(session.scalars(trashed.where(held).order_by(Episode.id)))
+    trashed = Episode.trashed_at.is_not(None)
+    # The conditions go with the DELETE itself: an episode restored meanwhile is not deleted.
+    deleted = sorted(session.scalars(delete(Episode).where(trashed, ~held).returning(Episode.id)))
+    kept = list(session.scalars(select(Episode.id).where(trashed, held).order_by(Episode.id)))
     if deleted:
-        session.execute(delete(Episode).where(Episode.id.in_(deleted)))
         audit.record(session, by, "trash_emptied", f"{len(deleted)} episode(s)", episodes=deleted, kept=kept)
     return deleted, kept

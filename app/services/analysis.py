@@ -151,7 +151,7 @@ def key_step_comparison(session: Session, checkpoints: list[Checkpoint], dataset
                  "episode_ids": ids, "key_steps": key_step_values(values, key_steps)}
                 for c, values in zip(checkpoints, per_model)]
 
-    return _cached(("key-steps", tuple(c.id for c in checkpoints), found.id), compute)
+    return _cached((str(session.get_bind().url), "key-steps", tuple(c.id for c in checkpoints), found.id), compute)
 
 
 def split_q_values(session: Session, checkpoint: Checkpoint) -> dict[str, np.ndarray]:
@@ -167,7 +167,7 @@ def split_q_values(session: Session, checkpoint: Checkpoint) -> dict[str, np.nda
             q[split] = np.concatenate([values[i][0] for i in ids]) if ids else np.zeros(0)
         return q
 
-    return _cached(("split-q", checkpoint.id), compute)
+    return _cached((str(session.get_bind().url), "split-q", checkpoint.id), compute)
 
 
 def q_histograms(session: Session, checkpoint: Checkpoint, bins: int = 30) -> dict:

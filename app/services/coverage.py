@@ -42,7 +42,7 @@ def _rates(counts: Counter, successes: Counter) -> list[dict]:
             for kind, n in sorted(counts.items(), key=lambda item: str(item[0]))]
 
 
-def coverage(session: Session, protocols: list[str] | None = None) -> dict:
+def coverage(session: Session, protocols: list[str] | None = None, config: SimConfig | None = None) -> dict:
     """The complete episodes (out of the trash; of `protocols` if given) by scene kind, and
     their grasps in the shirt's frame: x along the shirt (hem to collar), y across it, metres."""
     query = select(Episode).where(Episode.status == "complete", Episode.trashed_at.is_(None))
@@ -64,7 +64,7 @@ def coverage(session: Session, protocols: list[str] | None = None) -> dict:
     for episode_id, kind, x, y in rows:
         u, v = to_shirt_frame(specs[episode_id], x, y)
         grasps[kind].append({"episode_id": episode_id, "x": u, "y": v})
-    config = SimConfig()
+    config = config or SimConfig()  # whose distractor range names the kinds there are
     outline = shirt_mesh(config.shirt)[0][:, :2]
     every_kind = [(f, n) for f in FOLDS for n in range(config.max_distractors + 1)]
     fewest = min((kinds[k] for k in every_kind), default=0)
@@ -77,7 +77,7 @@ def coverage(session: Session, protocols: list[str] | None = None) -> dict:
 
 def thin_seed(session: Session, config: SimConfig, tries: int = 2000) -> int:
     """A random scene seed whose kind (fold, distractor count) is among the least collected."""
-    thinnest = {(t["fold"], t["distractors"]) for t in coverage(session)["thinnest"]}
+    thinnest = {(t["fold"], t["distractors"]) for t in coverage(session, config=config)["thinnest"]}
     rng = random.Random()
     for _ in range(tries):
         seed = rng.randrange(2**31)

@@ -14,6 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 from sqlalchemy import update
+from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.db import rollouts
@@ -75,13 +76,19 @@ def run_evaluation(sessions: sessionmaker[Session], job_id: int, params: dict,
                 continue
             episode_id = recorder.episode_id
             recorder.complete(result)
-            with sessions.begin() as session:
-                session.add(EvaluationEpisode(job_id=job_id, index=index, episode_id=episode_id,
-                                              checkpoint_id=checkpoint_id, seed=seed))
-                enqueue(session, [episode_id], kind="evaluation")
-                # The server's queue refresh may have queued it first, as a collection episode.
-                session.execute(update(LabelRequest).where(LabelRequest.episode_id == episode_id)
-                                .values(kind="evaluation"))
+            try:
+                with sessions.begin() as session:
+                    session.add(EvaluationEpisode(job_id=job_id, index=index, episode_id=episode_id,
+                                                  checkpoint_id=checkpoint_id, seed=seed))
+                    session.flush()
+                    enqueue(session, [episode_id], kind="evaluation")
+                    # The server's queue refresh may have queued it first, as a collection episode.
+                    session.execute(update(LabelRequest).where(LabelRequest.episode_id == episode_id)
+                                    .values(kind="evaluation"))
+            except IntegrityError:  # retaken and stored by another worker after still_mine said ours
+                with sessions.begin() as session:
+                    session.execute(update(Episode).where(Episode.id == episode_id).values(status="discarded"))
+                continue
             with sessions() as session:
                 on_progress(rollouts.stored(session, job_id) / episodes)
     finally:

@@ -44,6 +44,7 @@ from app.services.collection import SCRIPTED_OPERATOR, collect_scripted
 from app.services.evaluation import run_evaluation
 from app.services.jobs import submit_job
 from app.services.training import train_config, train_on_dataset
+from app.settings import get_settings
 from vbt_core.learn import ALGORITHMS
 from vbt_core.learn.analysis import histograms, key_step_values
 from vbt_core.sim import ShirtGraspEnv, SimConfig
@@ -344,7 +345,8 @@ def _evaluation_helper(database_url: str, job_id: int, helper: str, worker: str,
                 raise RuntimeError(f"job {job_id}: no longer this study's ({job.status})")
 
     # Waiting: a resumed study finds its killed processes' claims, free again once they lapse.
-    run_evaluation(sessions, job_id, params, on_progress=lambda share: None, check=check, worker=helper)
+    run_evaluation(sessions, job_id, params, on_progress=lambda share: None, check=check, worker=helper,
+                   claim_timeout_s=rollouts.claim_timeout_s(get_settings()))
 
 
 def run_evaluation_job(sessions, database_url: str, job_id: int, workers: int,

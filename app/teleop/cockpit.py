@@ -248,9 +248,13 @@ class Cockpit:
 
     def close(self) -> None:
         """After the actions already queued, on the tab's thread: the simulator released, a
-        recording episode kept as incomplete."""
-        self._thread.submit(self._close_session).result()
-        self._thread.shutdown()
+        recording episode kept as incomplete. Safe to call again (stop, then disconnect)."""
+        try:
+            self._thread.submit(self._close_session).result()
+        except RuntimeError:  # closed already: its thread is shut down
+            return
+        finally:
+            self._thread.shutdown()
 
     def _close_session(self) -> None:
         if self.session is not None:
@@ -304,8 +308,8 @@ class CockpitServer:
 
     def recording_episodes(self) -> list[int]:
         """The episodes this server's tabs are recording now (their heartbeat)."""
-        return [c.session.recorder.episode_id for c in list(self._cockpits.values())
-                if c.session is not None and c.session.recording]
+        sessions = [c.session for c in list(self._cockpits.values())]  # a tab may close meanwhile
+        return [s.recorder.episode_id for s in sessions if s is not None and s.recording]
 
     def stop(self) -> None:
         for cockpit in list(self._cockpits.values()):

@@ -17,12 +17,9 @@ def evaluate_job(ctx: JobContext) -> None:
                    check=ctx.check, worker=ctx.job.worker, claim_timeout_s=rollouts.claim_timeout_s(ctx.settings))
 
 
-def help_evaluate(sessions: sessionmaker[Session], settings: Settings, worker: str) -> int | None:
-    """An idle evaluate-worker plays free rollouts of a running evaluation it does not own;
-    returns that job's id (None: nothing to help with)."""
-    job = rollouts.joinable(sessions, rollouts.claim_timeout_s(settings))
-    if job is None or job.worker == worker:
-        return None
+def help_evaluate(sessions: sessionmaker[Session], settings: Settings, job: Job, worker: str) -> int:
+    """An idle evaluate-worker plays free rollouts of `job`, a running evaluation another
+    worker owns (rollouts.joinable); returns the job's id."""
 
     def check() -> None:
         with sessions() as session:

@@ -82,7 +82,11 @@ def _helped(sessions: sessionmaker[Session], settings: Settings, tag: str) -> bo
     from app.worker.evaluate import help_evaluate
 
     workers.beat(sessions, tag, job.id)
-    helped = help_evaluate(sessions, settings, tag)
+    try:
+        helped = help_evaluate(sessions, settings, job, tag)
+    except Exception:  # noqa: BLE001 - the job is its owner's to fail; this worker goes on
+        traceback.print_exc()
+        helped = None
     workers.beat(sessions, tag, None)
     if helped is not None:
         print(f"worker {tag}: helped with job {helped}'s rollouts", flush=True)

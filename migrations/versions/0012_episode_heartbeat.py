@@ -1,5 +1,6 @@
-"""episodes.heartbeat_at replaces episodes.recorder ("host:pid", which containers reuse): a
-recording episode whose writer stopped beating is swept to incomplete
+"""episodes.heartbeat_at: a recording episode whose writer stopped beating is swept to
+incomplete (episodes.recorder, once "host:pid", which containers reuse, now holds the writing
+recorder's random token: only it writes the episode)
 
 Revision ID: 0012
 Revises: 0011
@@ -20,11 +21,9 @@ depends_on = None
 def upgrade() -> None:
     with op.batch_alter_table("episodes") as batch:
         batch.add_column(sa.Column("heartbeat_at", sa.DateTime(timezone=True), nullable=True))
-        batch.drop_column("recorder")
     # Episodes recording now have no heartbeat: the first sweep finds them, as a restart did.
 
 
 def downgrade() -> None:
     with op.batch_alter_table("episodes") as batch:
-        batch.add_column(sa.Column("recorder", sa.String(length=128), nullable=True))
         batch.drop_column("heartbeat_at")

@@ -162,6 +162,8 @@ def test_researcher_scrubs_an_episode_in_the_episode_browser(browser, server):
     assert server.request("GET", "/api/episodes?dataset=nope", token)[0] == 404
     operator = server.add_user("op-nothing", "operator")
     assert server.request("GET", "/api/episodes", operator)[1] == [], "operators see their own only"
+    assert server.request("GET", "/api/episodes?label=failure", operator)[0] == 403, "votes are researchers'"
+    assert server.request("GET", "/api/episodes?dataset=d", operator)[0] == 403
     assert server.request("GET", f"/api/episodes/{rollout}/steps", operator)[0] == 404
     assert server.request("GET", f"/api/episodes/{rollout}/frames/0/wrist", operator)[0] == 404
     labeler = server.add_user("lab-nothing", "labeler")

@@ -9,6 +9,7 @@ from typing import Literal
 
 from fastapi import APIRouter, HTTPException, Query, Request, Response, status
 from fastapi.responses import FileResponse
+from sqlalchemy.exc import IntegrityError
 
 from app.api.deps import MAX_ID, PageDep, ResearcherUser, SessionDep
 from app.api.schemas import DatasetCreate, DatasetDetail, DatasetOut, DatasetPreview, DatasetRequest
@@ -42,9 +43,12 @@ def create(body: DatasetCreate, session: SessionDep, _: ResearcherUser):
     request = body.model_dump()
     try:
         dataset = create_dataset(session, request.pop("name"), **request)
+        session.commit()
     except ValueError as error:
         raise HTTPException(status.HTTP_409_CONFLICT, str(error)) from None
-    session.commit()
+    except IntegrityError:  # another request drew the same version a moment ago
+        raise HTTPException(status.HTTP_409_CONFLICT, f"name: {body.name!r} got a new version meanwhile; "
+                                                      "ask again") from None
     return dataset
 
 

@@ -41,6 +41,9 @@ def episodes(session: SessionDep, user: CurrentUser, response: Response,
     where = EpisodeFilter(protocol, [status_] if status_ else None, trashed, key_event=key_event, success=success,
                           label=label)
     if user.role not in READERS:
+        if label is not None or dataset is not None:
+            raise HTTPException(status.HTTP_403_FORBIDDEN, "label, dataset: filters for researchers and admins "
+                                                           "(votes and datasets are theirs to see)")
         where = replace(where, operator_id=user.id)
     if operator is not None:
         found = get_user(session, operator)

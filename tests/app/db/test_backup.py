@@ -4,6 +4,7 @@ back whole, is private, never overwrites, and a restore refuses a store that hol
 
 from __future__ import annotations
 
+import sqlite3
 import stat
 import subprocess
 import sys
@@ -93,6 +94,10 @@ def test_restore_refuses_what_is_not_a_backup(tmp_path):
     junk = tmp_path / "junk.bak"
     junk.write_bytes(b"not a backup at all" * 100)
     target = f"sqlite:///{tmp_path / 'new' / 'vbt.db'}"
-    for path, message in ((junk, "is not a SQLite store"), (tmp_path / "missing.bak", "is not a file")):
+    plain = tmp_path / "plain.db"
+    sqlite3.connect(plain).execute("CREATE TABLE t (x)").connection.commit()
+    for path, message in ((junk, "is not a SQLite store"), (tmp_path / "missing.bak", "is not a file"),
+                          (plain, "holds no VBT store")):
         with pytest.raises(BackupError, match=message):
             restore(path, target)
+    assert not (tmp_path / "new" / "vbt.db").exists(), "nothing was copied in"

@@ -118,8 +118,14 @@ def test_the_sweep_takes_only_episodes_whose_writer_went_quiet(sessions):
     with sessions() as session:
         assert session.get(Episode, quiet_id).status == "incomplete"
         assert session.get(Episode, live_id).status == "recording"
-    with pytest.raises(RuntimeError, match="no longer recording"):  # swept while it stalled: refused
+    resumed = EpisodeRecorder(sessions, "scripted")
+    resumed.resume(quiet_id)  # another tab picks it up
+    with pytest.raises(RuntimeError, match="no longer this tab's"):  # swept while it stalled: refused
         quiet.record(synthetic_step(0, ACTION, synthetic_obs(0, 1)))
+    assert quiet.episode_id is None, "it let go: the tab can resume or start another"
+    with sessions() as session:
+        assert session.get(Episode, quiet_id).status == "recording", "the resuming tab's, untouched"
+    resumed.interrupt()
     with sessions() as session:
         assert session.get(Episode, quiet_id).num_steps == 0
         assert session.scalar(select(func.count()).select_from(Step).where(Step.episode_id == quiet_id)) == 0
