@@ -122,7 +122,9 @@ def store_url(request, tmp_path):
     yield from fresh_store(request.param, tmp_path)
 
 
-def start_server(root: Path, *extra: str, database_url: str | None = None) -> LiveServer:
+def start_server(root: Path, *extra: str, database_url: str | None = None, admin_token: str | None = None) -> LiveServer:
+    """`vbt serve` on root/vbt-data; a restart (the admin exists, and its first-start token file
+    went at the token's first use) passes the token the first start gave."""
     data_dir = root / "vbt-data"
     api_port, cockpit_port = free_port(), free_port()
     log = open(root / "serve.log", "w")
@@ -142,7 +144,7 @@ def start_server(root: Path, *extra: str, database_url: str | None = None) -> Li
     else:
         process.kill()
         raise RuntimeError(f"vbt serve did not come up:\n{(root / 'serve.log').read_text()}")
-    token = (data_dir / "admin-token").read_text().strip()
+    token = admin_token or (data_dir / "admin-token").read_text().strip()
     return LiveServer(api, f"http://127.0.0.1:{cockpit_port}", token, data_dir,
                       server_env(data_dir, database_url)["VBT_DATABASE_URL"], process)
 

@@ -35,7 +35,7 @@ def test_a_killed_export_is_never_served(store_root, sessions, tmp_path):
     left = sorted(p.name for p in exports.iterdir())
     assert left and all(".partial-" in name for name in left)  # half written, under a name nothing serves
 
-    server = start_server(store_root, "--no-worker")
+    server = start_server(store_root, "--no-worker", admin_token=server.admin_token)
     try:
         status, _ = download(server, EXPORT, token, tmp_path / "d.zip")
     finally:
