@@ -2,7 +2,7 @@
 // both cameras large and a timeline of its key events, gripper toggles, lift fraction and
 // reward; with a checkpoint chosen, its Q and V run along the same timeline. Arrow keys step,
 // space plays at the control rate (10 Hz). Labelers never get here: the API refuses them.
-import { $, api, apiPage, image, login, row, setImage, svg } from "./api.js";
+import { $, api, apiPage, image, login, row, svg } from "./api.js";
 
 const CONTROL_HZ = 10;
 const W = 800, H = 140, PAD = 10;
@@ -11,6 +11,13 @@ let shown = null; // {episode, steps, label, values}
 let step = 0;
 let timer = null;
 let loading = 0; // frame requests for the step shown, so fast scrubbing shows the last one asked
+const frames = new Map(); // "episode/step/camera" -> a promise of its object URL: each frame fetched once
+
+function frame(episodeId, index, camera) {
+  const key = `${episodeId}/${index}/${camera}`;
+  if (!frames.has(key)) frames.set(key, image(`/api/episodes/${episodeId}/frames/${index}/${camera}`));
+  return frames.get(key);
+}
 
 async function showList() {
   const query = new URLSearchParams();
@@ -64,11 +71,10 @@ async function seek(index) {
   $("v-reward").textContent = after ? after.reward.toFixed(2) : "-";
   drawTimeline();
   const mine = ++loading;
-  const id = shown.episode.id;
-  const [wrist, overhead] = await Promise.all(["wrist", "overhead"].map((c) => image(`/api/episodes/${id}/frames/${step}/${c}`)));
-  if (mine !== loading) { URL.revokeObjectURL(wrist); URL.revokeObjectURL(overhead); return; }
-  setImage($("v-wrist"), wrist);
-  setImage($("v-overhead"), overhead);
+  const [wrist, overhead] = await Promise.all(["wrist", "overhead"].map((c) => frame(shown.episode.id, step, c)));
+  if (mine !== loading) return; // a later step was asked for meanwhile
+  $("v-wrist").src = wrist; // kept in `frames`: never revoked while the page lives
+  $("v-overhead").src = overhead;
   $("v-wrist").dataset.step = step;
 }
 

@@ -4,6 +4,7 @@ runs the job: start a small training from the page, watch it finish, open the va
 from __future__ import annotations
 
 import json
+import urllib.request
 
 import pytest
 
@@ -138,10 +139,20 @@ def test_researcher_scrubs_an_episode_in_the_episode_browser(browser, server):
         page.keyboard.press("ArrowRight")
     page.wait_for_selector("#v-wrist[data-step='3']")
     assert any(url.endswith(f"/api/episodes/{episode['id']}/frames/3/overhead") for url in requested)
+    shown = page.evaluate("fetch(document.querySelector('#v-wrist').src).then(r => r.arrayBuffer())"
+                          ".then(b => Array.from(new Uint8Array(b)))")
+    stored = urllib.request.urlopen(urllib.request.Request(
+        f"{server.api}/api/episodes/{episode['id']}/frames/3/wrist", headers={"Authorization": f"Bearer {token}"}))
+    assert bytes(shown) == stored.read(), "the frame shown is the stored one"
     page.keyboard.press(" ")
     page.wait_for_function("Number(document.querySelector('#v-step').textContent) > 6")
     page.keyboard.press(" ")
     assert page.text_content("#v-playing") == "paused"
+    for _ in range(5):  # back over frames already shown: none fetched again
+        page.keyboard.press("ArrowLeft")
+    page.wait_for_timeout(500)
+    fetched = [url for url in requested if f"/api/episodes/{episode['id']}/frames/" in url]
+    assert len(fetched) == len(set(fetched)), "each frame fetched once"
 
     page.select_option("#v-checkpoint", index=1)
     page.wait_for_selector("#timeline polyline.q")
@@ -168,3 +179,10 @@ def test_researcher_scrubs_an_episode_in_the_episode_browser(browser, server):
     assert server.request("GET", f"/api/episodes/{rollout}/frames/0/wrist", operator)[0] == 404
     labeler = server.add_user("lab-nothing", "labeler")
     assert server.request("GET", f"/api/episodes/{rollout}/steps", labeler)[0] == 404
+    page = browser.new_page()
+    page.goto(server.api + "/episodes.html")
+    page.evaluate(f"localStorage.setItem('vbt-token', '{labeler}')")
+    page.reload()
+    page.get_by_text("Labelers see episodes only through the blinded labeling queue").wait_for()
+    assert page.locator("#browser").is_hidden()
+    page.close()
