@@ -205,6 +205,8 @@ class DatasetOut(BaseModel):
     train_steps: int
     heldout_steps: int
     steps_by_protocol: dict[str, int]
+    success_share: float | None = Field(None, description="share of its episodes labelled success under its "
+                                                          "label source (null: drawn before this was kept)")
 
     @model_validator(mode="before")
     @classmethod

@@ -124,7 +124,10 @@ def create_dataset(session: Session, name: str, mix: Mapping[str, float], steps:
             raise
         raise ValueError(f"{error} (usable: complete, with a {label_source} label; of "
                          f"{' and '.join(SUCCESSES_ONLY)}, only conforming successes)") from None
+    members = [*plan.train, *plan.heldout]
+    labels = episode_labels(session, members, label_source)
     spec = {"mix": dict(mix), "steps": steps, "holdout": holdout, "seed": seed, "operator": operator,
+            "success_share": sum(labels[i] for i in members) / len(members),
             "train_episodes": len(plan.train), "heldout_episodes": len(plan.heldout),
             "train_steps": plan.train_steps, "heldout_steps": plan.heldout_steps,
             "steps_by_protocol": plan.steps_by_protocol}

@@ -54,8 +54,9 @@ export async function showDatasets() {
   const datasets = await api("/datasets");
   $("dataset-rows").replaceChildren(...datasets.map((d) => {
     const mix = Object.entries(d.mix).map(([p, s]) => `${p}=${s}`).join(", ");
+    const share = d.success_share === null ? "" : `, ${Math.round(100 * d.success_share)}% success`;
     const tr = row([d.name, d.version, mix, `${d.train_steps} / ${d.train_episodes}`,
-      `${d.heldout_steps} / ${d.heldout_episodes}`, d.label_source]);
+      `${d.heldout_steps} / ${d.heldout_episodes}`, `${d.label_source}${share}`]);
     tr.dataset.dataset = `${d.name} v${d.version}`;
     tr.append(exportCell(d));
     const episodes = Object.assign(document.createElement("a"), {

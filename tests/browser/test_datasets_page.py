@@ -25,6 +25,7 @@ def test_researcher_previews_and_builds_a_dataset(browser, live_server):
     page.click("#build-create")
     page.get_by_text("Created vbt-half v1").wait_for()
     page.wait_for_selector("#dataset-rows tr[data-dataset='vbt-half v1']")
+    assert "simulator, 100% success" in page.text_content("#dataset-rows tr[data-dataset='vbt-half v1']")
     covered = live_server.request("GET", "/api/research/coverage", token)[1]
     page.wait_for_selector("#grasp-plot circle.missed_grasp")
     assert page.locator("#grasp-plot circle.missed_grasp").count() == len(covered["grasps"]["missed_grasp"]) > 0
@@ -45,5 +46,11 @@ def test_researcher_previews_and_builds_a_dataset(browser, live_server):
                                                                          "steps": 10})
     assert status == 422 and body["errors"][0]["loc"][-1] == "name"
     operator = live_server.add_user("op-data", "operator")
+    page = browser.new_page()
+    page.goto(live_server.api + "/datasets.html")
+    page.evaluate(f"localStorage.setItem('vbt-token', '{operator}')")
+    page.reload()
+    page.get_by_text("role 'operator' may not do this").wait_for()  # the API's 403, said on the page
+    page.close()
     assert live_server.request("POST", "/api/datasets", operator, {"name": "x", "mix": {"vbt": 1.0}, "steps": 10})[0] == 403
     assert live_server.request("GET", "/api/datasets", token)[1] == before, "refused requests change nothing"
