@@ -30,7 +30,7 @@ def test_export_buttons_download_the_dataset(browser, server, tmp_path):
     page.click("#login-form button")
     page.wait_for_selector("#dataset-rows tr")
     cells = page.eval_on_selector_all("#dataset-rows tr td", "tds => tds.map(t => t.textContent)")
-    assert cells[:2] == ["d", "1"] and cells[5] == "simulator"
+    assert cells[:2] == ["d", "1"] and cells[5] == "simulator, 100% success"  # a VBT dataset holds successes only
 
     with page.expect_download() as download:
         page.click("#dataset-rows button[data-format=lerobot]")
