@@ -7,7 +7,7 @@ from typing import Literal
 
 from fastapi import APIRouter, HTTPException, Path, Query, Response, status
 
-from app.api.deps import MAX_ID, CurrentUser, DbId, ResearcherUser, SessionDep
+from app.api.deps import MAX_ID, CurrentUser, DbId, PageDep, ResearcherUser, SessionDep
 from app.api.schemas import EpisodeDetail, EpisodeLabel, EpisodeOut, EpisodeStatus, TrashIn
 from app.db import trash, votes
 from app.db.models import CAMERAS, PROTOCOLS, Episode
@@ -33,7 +33,7 @@ def episodes(session: SessionDep, user: CurrentUser, response: Response,
              dataset: str | None = Query(None, max_length=128, description="in this dataset (its latest version)"),
              success: bool | None = Query(None, description="the simulator's verdict"),
              label: Literal["success", "failure", "undecided"] | None = Query(None, description="the labelers' majority"),
-             limit: int = Query(1000, ge=1, le=1000), offset: int = Query(0, ge=0, le=MAX_ID)):
+             page: PageDep = None):
     """A page of episodes (oldest first); the header X-Total-Count says how many match.
     Operators see their own only; labelers none (they are blinded)."""
     if user.role == "labeler":
@@ -57,7 +57,7 @@ def episodes(session: SessionDep, user: CurrentUser, response: Response,
         except LookupError as error:
             raise HTTPException(status.HTTP_404_NOT_FOUND, str(error).strip("'\"")) from None
     response.headers["X-Total-Count"] = str(count_episodes(session, where))
-    return list_episodes(session, where=where, limit=limit, offset=offset)
+    return list_episodes(session, where=where, limit=page.limit, offset=page.offset)
 
 
 def _visible_episode(session, user, episode_id: int) -> Episode:
