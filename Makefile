@@ -18,8 +18,12 @@ $(STAMP): pyproject.toml scripts/install-system-deps.sh
 serve: $(STAMP)
 	$(BIN)/vbt serve
 
+# The whole suite on SQLite; then, where VBT_TEST_POSTGRES_URL names a throwaway server
+# (scripts/test-postgres.sh, as .ci/run starts it), every test that has a store once more on
+# PostgreSQL (tests/core has none).
 test: $(STAMP)
 	$(BIN)/pytest -q
+	@if [ -n "$$VBT_TEST_POSTGRES_URL" ]; then VBT_TEST_STORE=postgresql $(BIN)/pytest -q tests/app tests/browser; fi
 
 bench: $(STAMP)
 	$(BIN)/vbt bench sim

@@ -4,8 +4,10 @@ the same checkpoints and seeds each time; and where a rollout's time goes. Print
 
 The store, two checkpoints (the default `small` preset, trained 2 steps on scripted Success
 episodes: a model's speed does not depend on what it learned) and the jobs are made first;
-each timing is the job's own started-to-finished span, worker start-up (JAX, MuJoCo, the
-policy's compile) included. The bench asserts that every worker count stored the same rollouts
+the workers are long-lived, as a lab runs them, and warmed up by a job of their own (a worker
+loads JAX and MuJoCo at its first rollout), so each timing is the job's own
+started-to-finished span on a warm pool: loading the job's policies (and compiling them) in
+every worker included, starting processes not. The bench asserts that every worker count stored the same rollouts
 (index, policy, steps, success): sharing a job must not change its result. The split profiles
 two rollouts in this process: policy inference, physics, rendering, PNG encoding, database."""
 
@@ -19,6 +21,7 @@ import pstats
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 from sqlalchemy import select
@@ -26,7 +29,7 @@ from sqlalchemy import select
 from app.db.datasets import create_dataset
 from app.db.jobs import create_job
 from app.db.migrate import open_store
-from app.db.models import Episode, EvaluationEpisode, Job
+from app.db.models import Episode, EvaluationEpisode, Job, RolloutClaim
 from app.services.collection import collect_scripted
 from app.services.evaluation import run_evaluation
 from app.services.training import train_config, train_on_dataset
@@ -53,24 +56,56 @@ def setup(root: Path):
     return sessions, ids
 
 
-def timed_job(sessions, root: Path, params: dict, workers: int) -> tuple[float, list]:
-    with sessions.begin() as session:
-        job_id = create_job(session, "evaluate", params).id
+def wait_done(sessions, job_id: int, procs: list) -> Job:
+    while True:
+        with sessions() as session:
+            job = session.get(Job, job_id)
+        if job.status in ("done", "failed", "cancelled"):
+            assert job.status == "done", job.error
+            return job
+        assert all(p.poll() is None for p in procs), "a worker died"
+        time.sleep(0.2)
+
+
+def start_pool(sessions, root: Path, params: dict, workers: int) -> list:
+    """`workers` long-lived `vbt worker`s, as a lab runs them, each warmed up (JAX, MuJoCo and
+    the policy code loaded) by rollouts of a warm-up job, so a timed job does not count a
+    process starting on the same cores."""
     env = {**os.environ, "VBT_DATABASE_URL": str(sessions.kw["bind"].url), "VBT_DATA_DIR": str(root),
            "VBT_WORKER_KINDS": "evaluate"}
-    procs = [subprocess.Popen([sys.executable, "-m", "app.cli", "worker", "--once"], env=env,
-                              stdout=subprocess.DEVNULL) for _ in range(workers)]
-    for proc in procs:
-        assert proc.wait() == 0, "a worker failed"
+    procs = [subprocess.Popen([sys.executable, "-m", "app.cli", "worker"], env=env, stdout=subprocess.DEVNULL)
+             for _ in range(workers)]
+    for _ in range(5):
+        with sessions.begin() as session:
+            job_id = create_job(session, "evaluate", {**params, "episodes": 4 * workers}).id
+        wait_done(sessions, job_id, procs)
+        with sessions() as session:
+            warmed = set(session.scalars(select(RolloutClaim.worker).where(RolloutClaim.job_id == job_id)))
+        if len(warmed) == workers:
+            return procs
+    raise RuntimeError(f"only {len(warmed)} of {workers} workers took a warm-up rollout")
+
+
+def timed_job(sessions, root: Path, params: dict, workers: int) -> tuple[float, list]:
+    """The job's started-to-finished span on a warm pool of `workers`, and its rollouts."""
+    procs = start_pool(sessions, root, params, workers)
+    try:
+        with sessions.begin() as session:
+            job_id = create_job(session, "evaluate", params).id
+        job = wait_done(sessions, job_id, procs)
+    finally:
+        for proc in procs:
+            proc.terminate()
+        for proc in procs:
+            proc.wait(timeout=60)
     with sessions() as session:
-        job = session.get(Job, job_id)
-        assert job.status == "done", job.error
         rollouts = session.execute(select(EvaluationEpisode.index, EvaluationEpisode.checkpoint_id, Episode.num_steps,
                                           Episode.success).join(Episode, Episode.id == EvaluationEpisode.episode_id)
                                    .where(EvaluationEpisode.job_id == job_id).order_by(EvaluationEpisode.index)).all()
-        span = (job.finished_at - job.started_at).total_seconds()
+        helpers = len(set(session.scalars(select(RolloutClaim.worker).where(RolloutClaim.job_id == job_id))))
     assert len(rollouts) == params["episodes"], "every rollout stored once"
-    return span, [tuple(r) for r in rollouts]
+    assert helpers == workers, f"{helpers} of {workers} workers ran the job's rollouts"
+    return (job.finished_at - job.started_at).total_seconds(), [tuple(r) for r in rollouts]
 
 
 def split(sessions, params: dict) -> dict:

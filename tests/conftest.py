@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import socket
 import subprocess
 import sys
@@ -17,11 +18,15 @@ from pathlib import Path
 import pytest
 
 CHROMIUM = "/usr/bin/chromium"
-# A throwaway PostgreSQL database (scripts/test-postgres.sh, .ci/run); tests of the store's
-# concurrency and crash guards run on it as well as on SQLite, which serialises writers.
+# The store the whole suite runs on: SQLite files by default. With VBT_TEST_STORE=postgresql
+# (and VBT_TEST_POSTGRES_URL naming a database on a throwaway server: scripts/test-postgres.sh)
+# every test gets a new PostgreSQL database on that server instead. `make test` runs the suite
+# on both when VBT_TEST_POSTGRES_URL is set.
+TEST_STORE = os.environ.get("VBT_TEST_STORE", "sqlite")
 POSTGRES_URL = os.environ.get("VBT_TEST_POSTGRES_URL")
-STORES = ["sqlite", pytest.param("postgresql", marks=pytest.mark.skipif(
-    not POSTGRES_URL, reason="set VBT_TEST_POSTGRES_URL to run against PostgreSQL"))]
+if TEST_STORE not in ("sqlite", "postgresql") or (TEST_STORE == "postgresql" and not POSTGRES_URL):
+    raise pytest.UsageError("VBT_TEST_STORE is sqlite (default) or postgresql, the last with VBT_TEST_POSTGRES_URL set")
+only_sqlite = pytest.mark.skipif(TEST_STORE != "sqlite", reason="about the SQLite file itself")
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-quic",
                  "--no-first-run", "--disable-component-update", "--disable-sync"]
 
@@ -93,35 +98,57 @@ class LiveServer:
 
 def server_env(server_or_dir, database_url: str | None = None) -> dict:
     """The environment of a `vbt` process on this data folder: its server's database, or the
-    given one, or a SQLite file in the folder."""
+    given one, or the folder's own (`new_database`)."""
     if isinstance(server_or_dir, LiveServer):
         data_dir, database_url = server_or_dir.data_dir, server_or_dir.database_url
     else:
         data_dir = server_or_dir
     env = dict(os.environ)
     env["VBT_DATA_DIR"] = str(data_dir)
-    env["VBT_DATABASE_URL"] = database_url or f"sqlite:///{data_dir / 'vbt.db'}"
+    env["VBT_DATABASE_URL"] = database_url or new_database(data_dir)
     return env
 
 
-def fresh_store(kind: str, tmp_path: Path):
-    """A database URL for one test: a new SQLite file, or the (empty) PostgreSQL database,
-    whose schema is dropped again afterwards."""
-    from app.db.migrate import current_revision, downgrade_database
-
-    if kind == "sqlite":
-        yield f"sqlite:///{tmp_path / 'vbt.db'}"
-        return
-    assert current_revision(POSTGRES_URL) is None, "VBT_TEST_POSTGRES_URL must name an empty database"
-    yield POSTGRES_URL
-    downgrade_database(POSTGRES_URL, "base")
+_databases: dict[Path, str] = {}
 
 
-@pytest.fixture(params=STORES)
-def store_url(request, tmp_path):
-    yield from fresh_store(request.param, tmp_path)
+def new_database(folder: Path) -> str:
+    """The URL of `folder`'s own empty database on the suite's store (the same URL each time
+    for the same folder): a SQLite file in it, or a new database on the PostgreSQL server."""
+    folder = Path(folder).resolve()
+    if folder not in _databases:  # the folder itself is left to the app, which makes it private
+        if TEST_STORE == "sqlite":
+            _databases[folder] = f"sqlite:///{folder / 'vbt.db'}"
+        else:
+            _databases[folder] = _create_postgres_database()
+    return _databases[folder]
 
 
+def copy_data_folder(source: Path, dest: Path) -> None:
+    """`dest` becomes a copy of the data folder `source`: its files, and its database."""
+    if Path(source).exists():  # PostgreSQL: a store that wrote no files has no folder
+        shutil.copytree(source, dest)
+    if TEST_STORE == "postgresql":
+        from sqlalchemy import make_url
+
+        _databases[Path(dest).resolve()] = _create_postgres_database(template=make_url(new_database(source)).database)
+
+
+def _create_postgres_database(template: str | None = None) -> str:
+    from sqlalchemy import create_engine, make_url, text
+
+    url = make_url(POSTGRES_URL)
+    name = f"vbt_{os.getpid()}_{len(_databases)}"
+    admin = create_engine(url, isolation_level="AUTOCOMMIT")
+    with admin.connect() as connection:
+        connection.execute(text(f"CREATE DATABASE {name}" + (f" TEMPLATE {template}" if template else "")))
+    admin.dispose()
+    return url.set(database=name).render_as_string(hide_password=False)
+
+
+@pytest.fixture
+def store_url(tmp_path):
+    return new_database(tmp_path)
 def start_server(root: Path, *extra: str, database_url: str | None = None, admin_token: str | None = None) -> LiveServer:
     """`vbt serve` on root/vbt-data; a restart (the admin exists, and its first-start token file
     went at the token's first use) passes the token the first start gave."""

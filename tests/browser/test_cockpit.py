@@ -1,10 +1,11 @@
 """An operator's VBT episode in the real cockpit: headless Chromium against `vbt serve`."""
 
+import functools
 import re
-import sqlite3
 import time
 
 import pytest
+from sqlalchemy import create_engine, text
 
 
 @pytest.fixture
@@ -37,9 +38,16 @@ def open_cockpit(new_page, live_server, token):
 
 
 def rows(live_server, sql, *args):
-    path = live_server.database_url.removeprefix("sqlite:///")
-    with sqlite3.connect(path) as db:
-        return db.execute(sql, args).fetchall()
+    """The rows of one query on the server's store; `?` marks each of `args` in turn."""
+    parts = sql.split("?")
+    named = parts[0] + "".join(f":a{i}{part}" for i, part in enumerate(parts[1:]))
+    with engine(live_server.database_url).connect() as connection:
+        return [tuple(row) for row in connection.execute(text(named), {f"a{i}": a for i, a in enumerate(args)})]
+
+
+@functools.cache
+def engine(url):
+    return create_engine(url)
 
 
 def wait_for(predicate, timeout=90.0):

@@ -7,20 +7,21 @@ import numpy as np
 
 from app.db.migrate import open_store
 from app.db.recorder import EpisodeRecorder
+from tests.conftest import TEST_STORE
 from vbt_core.contract import Action
 from vbt_core.protocols.runner import StepRecord
 
 
 def test_health_is_open(live_server):
     status, body = live_server.request("GET", "/api/health")
-    assert status == 200 and (body["status"], body["database"], body["queued"]) == ("ok", "sqlite", 0)
+    assert status == 200 and (body["status"], body["database"], body["queued"]) == ("ok", TEST_STORE, 0)
 
 
 def test_first_start_wrote_the_admin_token_privately_until_its_first_use(live_server):
     path = live_server.data_dir / "admin-token"
     assert stat.S_IMODE(path.stat().st_mode) == 0o600
     assert stat.S_IMODE(live_server.data_dir.stat().st_mode) == 0o700, "the store is no other local user's"
-    for name in ("vbt.db", "vbt.db-wal"):
+    for name in ("vbt.db", "vbt.db-wal") if TEST_STORE == "sqlite" else ():
         assert stat.S_IMODE((live_server.data_dir / name).stat().st_mode) == 0o600, name
     status, me = live_server.request("GET", "/api/users/me", live_server.admin_token)
     assert status == 200 and me["name"] == "admin" and me["role"] == "admin"

@@ -9,14 +9,14 @@ from store_helpers import record_synthetic
 from app.cli import main
 from app.db.jobs import list_checkpoints
 from app.db.migrate import open_store
-from tests.conftest import start_server
+from tests.conftest import new_database, start_server
 from vbt_core.learn import load_model
 
 
 def test_a_model_trained_from_the_shell_is_a_registered_checkpoint(tmp_path, monkeypatch, capsys):
     data_dir = tmp_path / "vbt-data"  # where start_server looks
     monkeypatch.setenv("VBT_DATA_DIR", str(data_dir))
-    monkeypatch.setenv("VBT_DATABASE_URL", f"sqlite:///{data_dir / 'vbt.db'}")
+    monkeypatch.setenv("VBT_DATABASE_URL", new_database(data_dir))
     sessions = open_store()
     for seed in range(4):
         record_synthetic(sessions, "vbt", 10, seed)

@@ -1,5 +1,4 @@
-"""`vbt backup` of a live store and `vbt restore` into an empty one, on SQLite and (where
-VBT_TEST_POSTGRES_URL is set) PostgreSQL: the copy is consistent while a writer goes on, comes
+"""`vbt backup` of a live store and `vbt restore` into an empty one, on the suite's store: the copy is consistent while a writer goes on, comes
 back whole, is private, never overwrites, and a restore refuses a store that holds anything."""
 
 from __future__ import annotations
@@ -12,14 +11,13 @@ import threading
 from pathlib import Path
 
 import pytest
-from sqlalchemy import create_engine, func, select, text
-from sqlalchemy.engine import make_url
+from sqlalchemy import func, select
 
 from app.db.backup import BackupError, restore
 from app.db.migrate import head_revision, open_store
 from app.db.models import Episode, Step
 from tests.app.labels.label_helpers import record
-from tests.conftest import server_env
+from tests.conftest import new_database, server_env
 
 
 def vbt(data_dir: Path, database_url: str, *args: str) -> subprocess.CompletedProcess:
@@ -40,18 +38,7 @@ def contents(url: str) -> dict[int, tuple[str, int, int]]:
 @pytest.fixture
 def empty_target(store_url, tmp_path):
     """A second, empty store of the same kind to restore into."""
-    url = make_url(store_url)
-    if url.get_backend_name() == "sqlite":
-        yield f"sqlite:///{tmp_path / 'restored' / 'vbt.db'}"
-        return
-    admin = create_engine(url.set(database="postgres"), isolation_level="AUTOCOMMIT")
-    with admin.connect() as connection:
-        connection.execute(text("DROP DATABASE IF EXISTS vbt_restore"))
-        connection.execute(text("CREATE DATABASE vbt_restore"))
-    yield url.set(database="vbt_restore").render_as_string(hide_password=False)
-    with admin.connect() as connection:
-        connection.execute(text("DROP DATABASE vbt_restore WITH (FORCE)"))
-    admin.dispose()
+    return new_database(tmp_path / "restored")
 
 
 def test_backup_a_live_store_and_restore_it(store_url, empty_target, tmp_path):

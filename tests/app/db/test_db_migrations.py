@@ -10,6 +10,7 @@ from sqlalchemy import inspect
 from app.db.engine import make_engine
 from app.db.migrate import current_revision, downgrade_database, head_revision, upgrade_database
 from app.db.models import Base
+from tests.conftest import only_sqlite
 
 FIRST = {"users", "episodes", "steps", "frames", "key_events", "datasets", "dataset_episodes"}
 LABELING = FIRST | {"label_requests", "votes", "vote_events"}
@@ -75,6 +76,7 @@ def test_models_match_migrations(db_url):
     assert diff == []
 
 
+@only_sqlite
 def test_sqlite_connections_get_wal_foreign_keys_and_busy_timeout(db_url):
     engine = make_engine(db_url)
     with engine.connect() as connection:

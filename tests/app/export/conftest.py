@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import pytest
 
 from app.db.migrate import open_store
 from tests.app.export.store import build_store
+from tests.conftest import copy_data_folder, new_database
 
 
 @pytest.fixture(scope="package")
@@ -22,12 +22,12 @@ def built_store(tmp_path_factory) -> Path:
 def store_root(built_store, tmp_path_factory) -> Path:
     """A root holding a copy of the store as `vbt-data/`, where `vbt serve` and `vbt` find it."""
     root = tmp_path_factory.mktemp("export")
-    shutil.copytree(built_store, root / "vbt-data")
+    copy_data_folder(built_store, root / "vbt-data")
     return root
 
 
 @pytest.fixture(scope="module")
 def sessions(store_root):
-    factory = open_store(f"sqlite:///{store_root / 'vbt-data' / 'vbt.db'}")
+    factory = open_store(new_database(store_root / "vbt-data"))
     yield factory
     factory.kw["bind"].dispose()

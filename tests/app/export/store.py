@@ -18,6 +18,7 @@ from app.db.models import Episode
 from app.db.queries import get_or_create_user
 from app.db.votes import cast_vote
 from app.services.collection import collect_scripted
+from tests.conftest import new_database
 from vbt_core.sim import ShirtGraspEnv, SimConfig
 
 SIZE = 32
@@ -26,7 +27,7 @@ EPISODES = {"vbt": range(3), "play": range(2)}
 
 
 def build_store(data_dir: Path) -> None:
-    sessions = open_store(f"sqlite:///{data_dir / 'vbt.db'}")
+    sessions = open_store(new_database(data_dir))
     env = ShirtGraspEnv(SimConfig(image_height=SIZE, image_width=SIZE))
     try:
         for protocol, seeds in EPISODES.items():

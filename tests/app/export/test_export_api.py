@@ -7,13 +7,13 @@ from __future__ import annotations
 
 import hashlib
 import shutil
-import sqlite3
 import urllib.error
 import urllib.request
 import zipfile
 from pathlib import Path
 
 import pytest
+from sqlalchemy import create_engine, inspect, text
 
 from tests.app.export.checks import check_lerobot, check_robomimic, members
 from tests.conftest import start_server
@@ -117,9 +117,10 @@ def test_bad_requests_name_the_field_and_change_nothing(server, researcher, quer
 
 def _snapshot(server) -> tuple:
     """What the store holds (row counts of every table) and which exports exist."""
-    with sqlite3.connect(server.data_dir / "vbt.db") as db:
-        tables = [t for (t,) in db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")]
-        counts = {t: db.execute(f'SELECT count(*) FROM "{t}"').fetchone()[0] for t in tables}
+    engine = create_engine(server.database_url)
+    with engine.connect() as db:
+        counts = {t: db.execute(text(f'SELECT count(*) FROM "{t}"')).scalar() for t in inspect(db).get_table_names()}
+    engine.dispose()
     exports = server.data_dir / "exports"
     return counts, sorted(p.name for p in exports.iterdir()) if exports.exists() else []
 

@@ -1,7 +1,6 @@
 """Many labelers voting at once against a real `vbt serve` (threads released together): no
 episode ever gets a fourth vote, no accepted vote is lost, and no change lands after the
-decision. On SQLite and, where VBT_TEST_POSTGRES_URL is set, on PostgreSQL, whose writers
-really do race (SQLite serialises them)."""
+decision. On both stores: PostgreSQL's writers really do race (SQLite serialises them)."""
 
 import threading
 from collections import Counter
@@ -9,20 +8,17 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from tests.conftest import STORES, fresh_store, start_server
+from tests.conftest import start_server
 
 LABELERS = 9
 EPISODES = 4
 
 
-@pytest.fixture(scope="module", params=STORES)
-def live_server(request, tmp_path_factory):
-    root = tmp_path_factory.mktemp("serve")
-    store = fresh_store(request.param, root)
-    server = start_server(root, "--no-worker", database_url=next(store))  # no worker to migrate after the drop
+@pytest.fixture(scope="module")
+def live_server(tmp_path_factory):
+    server = start_server(tmp_path_factory.mktemp("serve"), "--no-worker")
     yield server
     server.stop()
-    next(store, None)  # PostgreSQL: drop the schema again
 
 
 @pytest.fixture(scope="module")

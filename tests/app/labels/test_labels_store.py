@@ -17,6 +17,7 @@ from app.db.engine import make_engine
 from app.db.loading import load_dataset
 from app.db.migrate import current_revision, downgrade_database, head_revision, open_store, upgrade_database
 from app.db.models import User, Vote
+from tests.conftest import new_database
 
 LABEL_TABLES = {"label_requests", "votes", "vote_events"}
 
@@ -103,7 +104,7 @@ def test_rewards_follow_the_majority_label(sessions, labelers):
 
 
 def test_labeling_migration_goes_down_and_up_again(tmp_path):
-    url = f"sqlite:///{tmp_path / 'fresh.db'}"
+    url = new_database(tmp_path / "fresh")
 
     def tables():
         engine = make_engine(url)

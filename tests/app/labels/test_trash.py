@@ -1,4 +1,4 @@
-"""The trash in a real store (SQLite, and PostgreSQL where VBT_TEST_POSTGRES_URL is set): a
+"""The trash in a real store (the suite's, tests/conftest.py): a
 trashed episode leaves the labeling queue and new datasets, built datasets keep it, restore
 brings it back, only `empty` deletes (never what a dataset holds), and each move is audited."""
 

@@ -9,6 +9,7 @@ import numpy as np
 from app.db.migrate import open_store
 from app.services.collection import collect_scripted
 from app.services.coverage import coverage, scene_kind, thin_seed, to_shirt_frame
+from tests.conftest import new_database
 from vbt_core.sim import ShirtGraspEnv, SimConfig
 from vbt_core.sim.scene import draw_scene
 
@@ -16,7 +17,7 @@ CONFIG = SimConfig(image_height=32, image_width=32)
 
 
 def test_grasps_in_the_shirts_frame_and_the_thinnest_scenes(tmp_path):
-    sessions = open_store(f"sqlite:///{tmp_path / 'vbt.db'}")
+    sessions = open_store(new_database(tmp_path))
     env = ShirtGraspEnv(CONFIG)
     results = [r for _, r in collect_scripted(sessions, env, "vbt", range(3))]
     env.close()

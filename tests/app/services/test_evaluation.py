@@ -17,12 +17,13 @@ from app.services.collection import collect_scripted
 from app.services.evaluation import run_evaluation
 from app.services.training import train_config, train_on_dataset
 from tests.app.worker.seed import TINY_NET
+from tests.conftest import new_database
 from vbt_core.sim import ShirtGraspEnv, SimConfig
 
 
 def two_policies(tmp_path):
     """A store with two tiny BC checkpoints, trained on success data at 16x16 and at 24x24."""
-    sessions = open_store(f"sqlite:///{tmp_path / 'vbt.db'}")
+    sessions = open_store(new_database(tmp_path))
     checkpoints = {}
     for size, seeds in ((16, range(0, 2)), (24, range(2, 4))):
         env = ShirtGraspEnv(SimConfig(image_height=size, image_width=size))

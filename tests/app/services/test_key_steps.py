@@ -16,6 +16,7 @@ from app.services import analysis
 from app.services.training import train_config, train_on_dataset
 from tests.app.db.store_helpers import record_synthetic
 from tests.app.worker.seed import TINY_NET
+from tests.conftest import new_database
 from vbt_core.learn import load_model
 from vbt_core.learn.analysis import batch_values
 
@@ -27,7 +28,7 @@ def store(tmp_path_factory):
     """Episodes by name; datasets "d" (train: t1, t2; held out: the rest), "f" (train: t2) and
     "e" (train: a), both of them holding out t1; checkpoints c1, c2 and c3 trained on d, f and e."""
     tmp_path = tmp_path_factory.mktemp("key-steps")
-    sessions = open_store(f"sqlite:///{tmp_path / 'vbt.db'}")
+    sessions = open_store(new_database(tmp_path))
     events = {"a": [(3, "missed_grasp"), (1, "missed_grasp"), (2, "recovery_open"), (5, "recovery_open"),
                     (4, "successful_grasp"), (0, "release")],
               "b": [(1, "missed_grasp"), (4, "successful_grasp")],  # no recovery

@@ -8,12 +8,13 @@ import fcntl
 import pytest
 
 from app.services.reproduce import Study
+from tests.conftest import new_database
 from vbt_core.study import SCALES
 
 
 def test_a_second_study_on_a_busy_folder_is_refused(tmp_path):
     out = tmp_path / "study"
-    study = Study(f"sqlite:///{tmp_path / 'vbt.db'}", tmp_path, SCALES["smoke"], out)
+    study = Study(new_database(tmp_path), tmp_path, SCALES["smoke"], out)
     with (out / "lock").open("w") as held:
         fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)  # as a running study holds it
         with pytest.raises(ValueError, match=f"another vbt reproduce is running in {out}"):

@@ -7,6 +7,7 @@ from sqlalchemy import select, text
 from app.db.migrate import open_store
 from app.db.models import Episode, KeyEvent, Step
 from app.teleop.session import StepNotStored, TeleopSession
+from tests.conftest import new_database
 from vbt_core.contract import Action
 from vbt_core.sim import SimConfig
 
@@ -15,7 +16,7 @@ CONFIG = SimConfig(image_height=32, image_width=32)
 
 @pytest.fixture
 def sessions(tmp_path):
-    return open_store(f"sqlite:///{tmp_path / 'vbt.db'}")
+    return open_store(new_database(tmp_path))
 
 
 def stored(sessions, episode_id):
@@ -131,8 +132,20 @@ def test_the_cockpit_stores_what_collection_stores_for_the_same_play(sessions):
     assert events == want_events and step_rows(steps) == step_rows(want_steps)
 
 
+# A trigger that makes each store refuse to insert step `index`, and its removal.
+REFUSE_STEP = {
+    "sqlite": ['CREATE TRIGGER fail_step BEFORE INSERT ON steps WHEN NEW."index" = {index} '
+               "BEGIN SELECT RAISE(ABORT, 'disk I/O error (injected)'); END"],
+    "postgresql": ['CREATE FUNCTION fail_step() RETURNS trigger LANGUAGE plpgsql AS $$ BEGIN '
+                   'IF NEW."index" = {index} THEN RAISE EXCEPTION \'disk I/O error (injected)\'; END IF; '
+                   "RETURN NEW; END $$",
+                   "CREATE TRIGGER fail_step BEFORE INSERT ON steps FOR EACH ROW EXECUTE FUNCTION fail_step()"]}
+STOP_REFUSING = {"sqlite": ["DROP TRIGGER fail_step"],
+                 "postgresql": ["DROP TRIGGER fail_step ON steps", "DROP FUNCTION fail_step"]}
+
+
 def test_a_step_the_store_refuses_is_undone_and_retried_with_no_hole(sessions):
-    """The store fails twice mid-episode (a real SQLite error, from a trigger): each time the
+    """The store fails twice mid-episode (a real database error, from a trigger): each time the
     operator is told, the simulator and the guide go back to before the step, and the retry
     stores it; the episode is step for step the one collection stores for that play."""
     collected_id, _ = collected(sessions, 4)
@@ -143,14 +156,15 @@ def test_a_step_the_store_refuses_is_undone_and_retried_with_no_hole(sessions):
         if index not in (5, 12) or index in failed:
             return
         with sessions.begin() as s:
-            s.execute(text('CREATE TRIGGER fail_step BEFORE INSERT ON steps WHEN NEW."index" = '
-                           f"{index} BEGIN SELECT RAISE(ABORT, 'disk I/O error (injected)'); END"))
+            for statement in REFUSE_STEP[s.bind.dialect.name]:
+                s.execute(text(statement.format(index=index)))
         phases = list(session.runner.protocol.phase_per_step)
         with pytest.raises(StepNotStored, match=f"step {index} was not stored.*try again"):
             session.act(**action.to_dict())
         assert session.view().step == index and session.runner.protocol.phase_per_step == phases
         with sessions.begin() as s:
-            s.execute(text("DROP TRIGGER fail_step"))
+            for statement in STOP_REFUSING[s.bind.dialect.name]:
+                s.execute(text(statement))
         failed.append(index)
 
     episode_id, _ = pressed(sessions, "erin", 4, before_act=fail_once)

@@ -9,6 +9,7 @@ from app.db.migrate import open_store
 from app.db.models import KeyEvent
 from app.db.recorder import EpisodeRecorder
 from app.services.evaluation import EVALUATOR
+from tests.conftest import new_database
 from vbt_core.protocols import EVALUATION_PROTOCOL
 from vbt_core.protocols.runner import EpisodeRunner
 from vbt_core.protocols.scripted import ScriptedOperator
@@ -25,11 +26,11 @@ def stored_events(sessions, episode_id):
 
 def test_evaluation_rollouts_store_the_key_events_of_their_gripper_toggles(tmp_path):
     config = SimConfig(image_height=32, image_width=32)
-    collected = open_store(f"sqlite:///{tmp_path / 'collected.db'}")
+    collected = open_store(new_database(tmp_path / "collected"))
     env = ShirtGraspEnv(config)
     [(collected_id, result)] = list(collect_scripted(collected, env, "vbt", range(SEED, SEED + 1)))
 
-    evaluated = open_store(f"sqlite:///{tmp_path / 'evaluated.db'}")
+    evaluated = open_store(new_database(tmp_path / "evaluated"))
     recorder = EpisodeRecorder(evaluated, EVALUATOR)
     played = EpisodeRunner(env, sink=recorder).run(EVALUATION_PROTOCOL, SEED, ScriptedOperator(SEED).source("vbt", env))
     evaluated_id = recorder.episode_id

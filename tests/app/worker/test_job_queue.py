@@ -1,6 +1,6 @@
 """The job queue on a real database: oldest first, one claimant per job even with several
 worker processes racing, heartbeat expiry hands a job over, cancel and failures stick.
-Runs on SQLite, and on PostgreSQL too when VBT_TEST_POSTGRES_URL names an empty database."""
+On the suite's store (tests/conftest.py): PostgreSQL's racing writers take the SKIP LOCKED path."""
 
 from __future__ import annotations
 

@@ -1,5 +1,4 @@
-"""Rollout claims under racing workers, on SQLite and (where VBT_TEST_POSTGRES_URL is set)
-PostgreSQL: every rollout of a job is claimed by exactly one worker, and a stale claim is
+"""Rollout claims under racing workers, on the suite's store: every rollout of a job is claimed by exactly one worker, and a stale claim is
 taken over once."""
 
 from __future__ import annotations

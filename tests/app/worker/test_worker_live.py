@@ -16,7 +16,7 @@ from app.db.loading import load_transitions
 from app.db.migrate import open_store
 from app.db.models import Checkpoint, Dataset, DatasetEpisode, Episode, EvaluationEpisode, LabelRequest
 from tests.app.worker.seed import seed_store, train_params, vbt
-from tests.conftest import server_env, start_server
+from tests.conftest import TEST_STORE, server_env, start_server
 from vbt_core.learn import load_model
 from vbt_core.learn.analysis import KEY_KINDS, batch_values
 
@@ -258,5 +258,5 @@ def test_health_names_the_live_workers_and_queued_kinds_nobody_takes(server):
     gpu_box = start_worker(server, "--kinds", "train", "--once")
     assert gpu_box.wait(timeout=120) == 0
     assert server.request("GET", f"/api/jobs/{job['id']}", server.researcher)[1]["status"] == "done"
-    assert health(server) | {"workers": []} == {"status": "ok", "database": "sqlite", "workers": [], "queued": 0,
+    assert health(server) | {"workers": []} == {"status": "ok", "database": TEST_STORE, "workers": [], "queued": 0,
                                                   "unserved": []}
