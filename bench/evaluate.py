@@ -9,7 +9,8 @@ loads JAX and MuJoCo at its first rollout), so each timing is the job's own
 started-to-finished span on a warm pool: loading the job's policies (and compiling them) in
 every worker included, starting processes not. The bench asserts that every worker count stored the same rollouts
 (index, policy, steps, success): sharing a job must not change its result. The split profiles
-two rollouts in this process: policy inference, physics, rendering, PNG encoding, database."""
+two rollouts in this process: policy inference, physics, rendering, PNG encoding, database.
+Fails if two workers make under 1.7x one worker's rollouts a minute (issue 14's figure)."""
 
 from __future__ import annotations
 
@@ -149,6 +150,8 @@ def main() -> None:
                       "speedup_goal_2_workers": 1.7, "cpus": os.cpu_count(),
                       "rollout_steps_mean": round(sum(r[2] for r in results[0]) / args.rollouts, 1),
                       "split": split(sessions, params)}))
+    two = next((r for r in runs if r["workers"] == 2), None)
+    assert two is None or two["rollouts_per_minute"] >= 1.7 * base, "two workers gave under 1.7x one worker"
 
 
 if __name__ == "__main__":
