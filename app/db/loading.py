@@ -1,9 +1,8 @@
 """Episodes from the store into vbt_core.data arrays, and datasets into TransitionDatasets.
 
 Reads go in chunks of episodes with plain column selects (no ORM objects, no physics blobs),
-decoding each chunk's PNGs into one preallocated array. PNG decoding (~0.35 ms per 96x96
-frame) is most of the time; a thread pool measured no faster, Pillow holding the GIL for
-most of each decode.
+decoding each chunk's PNGs into one preallocated array. Decoding the PNGs (vbt_core/data/codec.py,
+on several threads) is most of the time.
 """
 
 from __future__ import annotations
@@ -18,7 +17,7 @@ from app.db.datasets import episode_labels
 from app.db.models import SPLITS, Episode, Frame, Step
 from app.db.queries import dataset_episode_ids, get_dataset
 from vbt_core.contract import EnvSpec
-from vbt_core.data.codec import decode_png
+from vbt_core.data.codec import decode_pngs
 from vbt_core.data.episode import EpisodeArrays
 from vbt_core.data.transitions import TransitionDataset
 
@@ -40,21 +39,12 @@ def load_episodes(session: Session, episode_ids: Sequence[int]) -> list[EpisodeA
         frames = session.execute(select(*FRAME_COLUMNS).where(Frame.episode_id.in_(chunk))
                                  .order_by(Frame.episode_id, Frame.index)).all()
         if frames:
-            loaded.update(_assemble(chunk, steps, frames, _decode_all([f.wrist for f in frames]),
-                                    _decode_all([f.overhead for f in frames])))
+            loaded.update(_assemble(chunk, steps, frames, decode_pngs([f.wrist for f in frames]),
+                                    decode_pngs([f.overhead for f in frames])))
     missing = [i for i in ids if i not in loaded]
     if missing:
         raise LookupError(f"episode_ids: no stored steps for episodes {missing[:10]}")
     return [loaded[i] for i in ids]
-
-
-def _decode_all(blobs: list[bytes]) -> np.ndarray:
-    first = decode_png(blobs[0])
-    out = np.empty((len(blobs), *first.shape), np.uint8)
-    out[0] = first
-    for i in range(1, len(blobs)):
-        out[i] = decode_png(blobs[i])
-    return out
 
 
 def _assemble(chunk: Sequence[int], steps: list, frames: list, wrist: np.ndarray,

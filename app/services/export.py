@@ -16,7 +16,8 @@ import os
 import secrets
 import shutil
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,6 +32,7 @@ from app.db.stored_episodes import stored_episodes
 from app.settings import get_settings
 from vbt_core.data.lerobot import CODEBASE_VERSION, LeRobotWriter, whole_fps
 from vbt_core.data.robomimic import RobomimicWriter
+from vbt_core.data.stored_episode import StoredEpisode
 
 # Each format and the version of its layout that we write.
 FORMATS = {"lerobot": f"LeRobot dataset {CODEBASE_VERSION}", "robomimic": "robomimic HDF5 (v0.3 layout)"}
@@ -98,12 +100,29 @@ def _write(session: Session, request: ExportRequest, plan: ExportPlan, dest: Pat
         writer = LeRobotWriter(dest, spec, _fps(configs), request.video)
     else:
         writer = RobomimicWriter(dest, spec, configs[0])
-    for episode in stored_episodes(session, plan.splits, plan.labels, plan.dataset.label_source,
-                                   physics=request.format == "robomimic"):
+    episodes = stored_episodes(session, plan.splits, plan.labels, plan.dataset.label_source,
+                               physics=request.format == "robomimic")
+    if request.format == "robomimic" or request.video:  # these write every frame's pixels
+        episodes = _decoded_ahead(episodes)
+    for episode in episodes:
         writer.add(episode)
         if progress is not None:
             progress(episode.num_steps)
     writer.close()
+
+
+def _decoded_ahead(episodes: Iterator[StoredEpisode]) -> Iterator[StoredEpisode]:
+    """The episodes with their frames decoded, each read and decoded on a background thread
+    while the writer writes the one before it (decoding lets go of the GIL)."""
+    def next_decoded() -> StoredEpisode | None:
+        episode = next(episodes, None)
+        return None if episode is None else episode.with_pixels()
+
+    with ThreadPoolExecutor(1, thread_name_prefix="export-read") as pool:
+        pending = pool.submit(next_decoded)
+        while (episode := pending.result()) is not None:
+            pending = pool.submit(next_decoded)
+            yield episode
 
 
 def _partial(dest: Path) -> Path:

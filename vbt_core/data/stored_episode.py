@@ -7,13 +7,13 @@ Rewards and dones come from `rewards_and_masks`, the function training learns fr
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from vbt_core.contract import CAMERAS
-from vbt_core.data.codec import decode_png
+from vbt_core.data.codec import decode_pngs
 from vbt_core.data.transitions import rewards_and_masks
 
 
@@ -39,6 +39,7 @@ class StoredEpisode:
     gripper_closed: np.ndarray  # float32 (T+1,)
     frames: dict[str, list[bytes]]  # camera -> T + 1 PNGs
     physics: list[bytes] | None  # T zlib blobs, the state after each action; None if not read
+    pixels: dict[str, np.ndarray] | None = None  # camera -> all T + 1 frames decoded (with_pixels)
 
     def __post_init__(self) -> None:
         steps = len(self.actions)
@@ -70,6 +71,11 @@ class StoredEpisode:
 
     def decoded(self, camera: str, indices: np.ndarray | None = None) -> np.ndarray:
         """uint8 (N, H, W, 3) pixels of `camera`'s frames at `indices` (default: all T + 1)."""
+        if self.pixels is not None:
+            return self.pixels[camera] if indices is None else self.pixels[camera][indices]
         pngs = self.frames[camera]
-        chosen = range(len(pngs)) if indices is None else indices
-        return np.stack([decode_png(pngs[i]) for i in chosen])
+        return decode_pngs(pngs if indices is None else [pngs[i] for i in indices])
+
+    def with_pixels(self) -> StoredEpisode:
+        """This episode with every frame decoded, so that decoding can run ahead of a writer."""
+        return replace(self, pixels={camera: decode_pngs(self.frames[camera]) for camera in CAMERAS})
