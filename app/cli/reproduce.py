@@ -25,11 +25,19 @@ def _override(item: str) -> tuple[str, object]:
         return name, value  # a bare string, e.g. awac_weights=batch
 
 
+def _positive(value: str) -> int:
+    if not value.isdigit() or int(value) < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number of steps >= 1, got {value!r}")
+    return int(value)
+
+
 def reproduce(args: argparse.Namespace) -> int:
     settings = get_settings()
     scale = SCALES[args.scale]
     if args.seeds is not None:
         scale = replace(scale, seeds=args.seeds)
+    if args.dataset_steps is not None:
+        scale = replace(scale, train_steps_per_dataset=args.dataset_steps)
     out = args.out or study_folder(settings.data_dir, scale.name, args.seeds, args.seed)
 
     def progress(stage: str, share: float, message: str) -> None:
@@ -57,6 +65,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--seed", type=int, default=0, help="the study's seed (datasets, training, A/B)")
     parser.add_argument("--out", default=None, help="folder of the report and its state (default: "
                                                     "<data dir>/study-<scale>, the research page's too)")
+    parser.add_argument("--dataset-steps", type=_positive, default=None, metavar="N",
+                        help="train steps in each dataset (default: the scale's): the data-size lever; "
+                             "use its own --out")
     parser.add_argument("--train", action="append", type=_override, default=[], metavar="FIELD=VALUE",
                         help="a TrainConfig field for every model, e.g. beta=3 (a lever; use its own --out)")
     parser.add_argument("--only", action="append", default=[], metavar="DATASET/ALGO",

@@ -16,6 +16,7 @@ from app.db.models import Checkpoint, Dataset, Episode, EvaluationEpisode, Job
 from tests.conftest import start_server
 from vbt_core.study import GRID, SCALES
 from vbt_core.study.claims import paper_claims
+from vbt_core.study.plan import DATASETS
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -33,7 +34,7 @@ def counts(sessions) -> dict:
                 for table in (Episode, Dataset, Checkpoint, EvaluationEpisode)}
 
 
-def test_smoke_study_from_the_shell_and_the_research_page(browser, server):
+def test_smoke_study_from_the_shell_and_the_research_page(browser, server, tmp_path):
     first = server.vbt("reproduce", "--scale", "smoke", "--until", "train")
     assert first.returncode == 0, first.stderr[-3000:]
     out = server.data_dir / "study-smoke"
@@ -90,6 +91,14 @@ def test_smoke_study_from_the_shell_and_the_research_page(browser, server):
     assert two_seeds.returncode == 0, two_seeds.stderr[-3000:]
     assert (server.data_dir / "study-smoke-2seeds" / "state.json").exists()
     assert counts(sessions)["Dataset"] == after["Dataset"], "a study with more seeds reuses the same draws"
+    bigger = server.vbt("reproduce", "--scale", "smoke", "--dataset-steps", "400", "--until", "datasets",
+                        "--out", str(tmp_path / "bigger"))
+    assert bigger.returncode == 0, bigger.stderr[-3000:]
+    drawn = json.loads((tmp_path / "bigger" / "state.json").read_text())["datasets"]
+    smoke = state["datasets"]  # drawn at the smoke scale's 240 train steps
+    assert set(drawn) == set(DATASETS) and all(drawn[k]["train_steps"] > smoke[k]["train_steps"] + 80 for k in drawn)
+    refused = server.vbt("reproduce", "--scale", "smoke", "--dataset-steps", "0")
+    assert refused.returncode != 0 and "--dataset-steps: expected a whole number of steps >= 1" in refused.stderr
     sessions.kw["bind"].dispose()
 
 
