@@ -5,6 +5,7 @@ updated camera images received, and `steps_per_s` sustained over the run, for on
 `--clients N`, also `runs`: the same figures for one client and then N clients driving their
 own tabs at once (each operator their own simulator), in the same process. The clients speak
 viser's own wire format (msgpack up, zstd-compressed msgpack windows down) like a browser.
+Fails if any run's p95 reaches 100 ms (issue 14's figure, for one client and for four).
 Usage: python bench/teleop.py [--steps N] [--clients N]
 """
 
@@ -28,6 +29,8 @@ from app.auth import add_user
 from app.db.migrate import open_store
 from app.server import cockpit_callbacks
 from app.teleop.cockpit import CockpitServer
+
+P95_LIMIT_MS = 100  # issue 14: command to both new images, one client or four
 
 
 def free_port() -> int:
@@ -154,6 +157,8 @@ def main() -> None:
     print(json.dumps({**{k: v for k, v in runs[0].items() if k != "clients"},
                       "steps_per_s": runs[0]["steps_per_s_total"], "steps": args.steps, "cameras": 2, "image": [96, 96],
                       "runs": runs}))
+    slow = [r for r in runs if r["latency_ms_p95"] >= P95_LIMIT_MS]
+    assert not slow, f"p95 at or over {P95_LIMIT_MS} ms: {slow}"
 
 
 if __name__ == "__main__":
