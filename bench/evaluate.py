@@ -68,6 +68,12 @@ def wait_done(sessions, job_id: int, procs: list) -> Job:
         time.sleep(0.2)
 
 
+def rollout_workers(sessions, job_id: int) -> set[str]:
+    """The workers that claimed a rollout of the job (its claims outlive it)."""
+    with sessions() as session:
+        return set(session.scalars(select(RolloutClaim.worker).where(RolloutClaim.job_id == job_id)))
+
+
 def start_pool(sessions, root: Path, params: dict, workers: int) -> list:
     """`workers` long-lived `vbt worker`s, as a lab runs them, each warmed up (JAX, MuJoCo and
     the policy code loaded) by rollouts of a warm-up job, so a timed job does not count a
@@ -80,8 +86,7 @@ def start_pool(sessions, root: Path, params: dict, workers: int) -> list:
         with sessions.begin() as session:
             job_id = create_job(session, "evaluate", {**params, "episodes": 4 * workers}).id
         wait_done(sessions, job_id, procs)
-        with sessions() as session:
-            warmed = set(session.scalars(select(RolloutClaim.worker).where(RolloutClaim.job_id == job_id)))
+        warmed = rollout_workers(sessions, job_id)
         if len(warmed) == workers:
             return procs
     raise RuntimeError(f"only {len(warmed)} of {workers} workers took a warm-up rollout")
@@ -103,8 +108,8 @@ def timed_job(sessions, root: Path, params: dict, workers: int) -> tuple[float, 
         rollouts = session.execute(select(EvaluationEpisode.index, EvaluationEpisode.checkpoint_id, Episode.num_steps,
                                           Episode.success).join(Episode, Episode.id == EvaluationEpisode.episode_id)
                                    .where(EvaluationEpisode.job_id == job_id).order_by(EvaluationEpisode.index)).all()
-        helpers = len(set(session.scalars(select(RolloutClaim.worker).where(RolloutClaim.job_id == job_id))))
     assert len(rollouts) == params["episodes"], "every rollout stored once"
+    helpers = len(rollout_workers(sessions, job_id))
     assert helpers == workers, f"{helpers} of {workers} workers ran the job's rollouts"
     return (job.finished_at - job.started_at).total_seconds(), [tuple(r) for r in rollouts]
 
