@@ -5,12 +5,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from sqlalchemy import Select, case, exists, func, select
+from sqlalchemy import Select, exists, func, select
 from sqlalchemy.orm import Session, selectinload
 
-from app.db.models import (ROLES, SYSTEM_ACCOUNTS, VOTES_PER_EPISODE, Dataset, DatasetEpisode, Episode, Frame,
+from app.db.models import (ROLES, SYSTEM_ACCOUNTS, Dataset, DatasetEpisode, Episode, Frame,
                            KeyEvent, Step, User, Vote, utcnow)
-
+from app.db.votes import decided_episodes
 
 def get_or_create_user(session: Session, name: str, role: str = "operator") -> User:
     """The user called `name`; created with `role` if there is none yet (a name of
@@ -86,13 +86,11 @@ def _filtered(query: Select, where: EpisodeFilter) -> Select:
     if where.success is not None:
         query = query.where(Episode.success.is_(where.success))
     if where.label is not None:
-        decided = select(Vote.episode_id).group_by(Vote.episode_id).having(func.count() == VOTES_PER_EPISODE)
-        yes = func.sum(case((Vote.success, 1), else_=0))
         if where.label == "undecided":
-            query = query.where(Episode.id.not_in(decided))
+            query = query.where(Episode.id.not_in(decided_episodes().with_only_columns(Vote.episode_id)))
         else:
-            majority = yes * 2 > VOTES_PER_EPISODE if where.label == "success" else yes * 2 < VOTES_PER_EPISODE
-            query = query.where(Episode.id.in_(decided.having(majority)))
+            decided = decided_episodes(where.label == "success").with_only_columns(Vote.episode_id)
+            query = query.where(Episode.id.in_(decided))
     return query
 
 

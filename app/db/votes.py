@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from sqlalchemy import case, delete, func, select, update
+from sqlalchemy import Select, case, delete, func, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -166,9 +166,19 @@ def episode_label(session: Session, episode_id: int) -> Label | None:
     return Label(episode_id, votes, yes or 0, round_ or 0)
 
 
+def decided_episodes(success: bool | None = None) -> Select:
+    """(episode id, success votes) of the episodes three votes decide, of those decided
+    `success` when given: _decide's rule in SQL, for queries that filter by label."""
+    yes = func.sum(case((Vote.success, 1), else_=0))
+    query = select(Vote.episode_id, yes).group_by(Vote.episode_id).having(func.count() == VOTES_PER_EPISODE)
+    if success is None:
+        return query
+    return query.having(yes * 2 > VOTES_PER_EPISODE if success else yes * 2 <= VOTES_PER_EPISODE)
+
+
 def majority_labels(session: Session, episode_ids: Sequence[int]) -> dict[int, bool]:
     """{episode id: majority} for the decided episodes among `episode_ids` (a label source)."""
-    yes = func.sum(case((Vote.success, 1), else_=0))
-    rows = session.execute(select(Vote.episode_id, yes).where(Vote.episode_id.in_(list(episode_ids)))
-                           .group_by(Vote.episode_id).having(func.count() == VOTES_PER_EPISODE))
+    rows = session.execute(decided_episodes().where(Vote.episode_id.in_(list(episode_ids))))
     return {episode_id: _decide(count, VOTES_PER_EPISODE) for episode_id, count in rows}
+
+

@@ -11,7 +11,7 @@ from sqlalchemy import inspect, insert, select
 from sqlalchemy.exc import IntegrityError
 
 from app.auth import add_user
-from app.db import label_quality, label_queue, votes
+from app.db import label_quality, label_queue, queries, votes
 from app.db.datasets import create_dataset, episode_labels
 from app.db.engine import make_engine
 from app.db.loading import load_dataset
@@ -101,6 +101,26 @@ def test_rewards_follow_the_majority_label(sessions, labelers):
     assert np.all(data.episode(ids[0])["rewards"][:-1] == np.float32(-0.01))
     with pytest.raises(votes.Refused, match="majority v1"), sessions.begin() as session:
         votes.reopen(session, ids[0], labelers["a"], "a dataset relies on it")
+
+
+def test_the_label_filter_follows_the_majority_rule(sessions, labelers):
+    """Every pattern of three votes, two votes and none: the episode lists' label filter (SQL)
+    and the label source (majority_labels) split them as votes.majority does."""
+    patterns = [*itertools.product([True, False], repeat=3), (True, True), ()]
+    ids = [queued(sessions, protocol="coverage", success=True, num_steps=2) for _ in patterns]
+    for episode_id, ballots in zip(ids, patterns):
+        for name, success in zip("abc", ballots):
+            cast(sessions, episode_id, labelers[name], success)
+    expected = {"success": [], "failure": [], "undecided": []}
+    for episode_id, ballots in zip(ids, patterns):
+        label = votes.majority(list(ballots))
+        expected["undecided" if label is None else "success" if label else "failure"].append(episode_id)
+    with sessions() as session:
+        for label, episodes in expected.items():
+            listed = queries.list_episodes(session, where=queries.EpisodeFilter(label=label, statuses=None))
+            assert [e.id for e in listed] == episodes, label
+        assert votes.majority_labels(session, ids) == {i: label == "success" for label in ("success", "failure")
+                                                        for i in expected[label]}
 
 
 def test_labeling_migration_goes_down_and_up_again(tmp_path):
