@@ -96,12 +96,13 @@ def _filtered(query: Select, where: EpisodeFilter) -> Select:
 
 def list_episodes(session: Session, protocol: str | None = None, statuses: Sequence[str] | None = None,
                   trashed: bool | None = False, where: EpisodeFilter | None = None,
-                  limit: int | None = None, offset: int = 0) -> list[Episode]:
-    """Episodes by id, with operator and key events loaded, narrowed by `where` (or by
-    protocol, statuses and trash alone), a page of `limit` from `offset` if given."""
+                  limit: int | None = None, offset: int = 0, newest_first: bool = False) -> list[Episode]:
+    """Episodes by id (oldest first unless `newest_first`), with operator and key events
+    loaded, narrowed by `where` (or by protocol, statuses and trash alone), a page of
+    `limit` from `offset` if given."""
     where = where or EpisodeFilter(protocol, statuses, trashed)
     query = (_filtered(select(Episode), where).options(selectinload(Episode.key_events))
-             .order_by(Episode.id).offset(offset).limit(limit))
+             .order_by(Episode.id.desc() if newest_first else Episode.id).offset(offset).limit(limit))
     return list(session.scalars(query))
 
 

@@ -1,4 +1,4 @@
-import { $, api, login, row, setToken } from "./api.js";
+import { $, api, apiPage, login, row, setToken } from "./api.js";
 
 async function showHome(me) {
   $("home").hidden = false;
@@ -61,7 +61,9 @@ async function tokenAction(name, method) {
 
 async function showEpisodes() {
   const trashed = $("show-trash").checked;
-  const episodes = await api(`/episodes?trashed=${trashed}`);
+  const { items: episodes, total } = await apiPage(`/episodes?trashed=${trashed}&newest_first=true`);
+  $("episode-count").textContent = `${total} episode(s)${trashed ? " in the trash" : ""}, newest first`
+    + (episodes.length < total ? `; the newest ${episodes.length} shown (the episode browser pages them all).` : ".");
   $("episode-rows").replaceChildren(...episodes.map((e) => {
     const tr = row([
       e.id, e.protocol, e.status, e.num_steps, e.success, e.lift_fraction?.toFixed(2), e.seed, e.operator,

@@ -2,7 +2,7 @@
 
 
 def test_lab_lead_logs_in_adds_users_and_sees_episodes(browser, live_server):
-    result = live_server.vbt("collect", "--protocol", "vbt", "--episodes", "1", "--image-size", "32")
+    result = live_server.vbt("collect", "--protocol", "vbt", "--episodes", "2", "--image-size", "32")
     assert result.returncode == 0, result.stderr
     page = browser.new_page()
     page.goto(live_server.api + "/")
@@ -23,6 +23,9 @@ def test_lab_lead_logs_in_adds_users_and_sees_episodes(browser, live_server):
     assert live_server.request("GET", "/api/users/me", tokens["lab2"])[1]["role"] == "labeler"
     assert page.locator("#user-rows tr").count() == 7  # admin, "scripted" (collect) and these five
     assert "missed_grasp@" in page.inner_text("#episode-rows")
+    ids = [int(i) for i in page.locator("#episode-rows tr td:first-child").all_inner_texts()]
+    assert len(ids) == 2 and ids[0] > ids[1], "the newest episode comes first"
+    assert page.inner_text("#episode-count") == "2 episode(s), newest first."
 
     ada = page.locator("#user-rows tr", has_text="ada")
     ada.get_by_role("button", name="New token").click()

@@ -33,8 +33,9 @@ def episodes(session: SessionDep, user: CurrentUser, response: Response,
              dataset: str | None = Query(None, max_length=128, description="in this dataset (its latest version)"),
              success: bool | None = Query(None, description="the simulator's verdict"),
              label: Literal["success", "failure", "undecided"] | None = Query(None, description="the labelers' majority"),
+             newest_first: bool = Query(False, description="the newest episodes first (default: the oldest)"),
              page: PageDep = None):
-    """A page of episodes (oldest first); the header X-Total-Count says how many match.
+    """A page of episodes (oldest first unless newest_first); the header X-Total-Count says how many match.
     Operators see their own only; labelers none (they are blinded)."""
     if user.role == "labeler":
         raise HTTPException(status.HTTP_403_FORBIDDEN, "labelers see episodes only through the labeling queue")
@@ -57,7 +58,7 @@ def episodes(session: SessionDep, user: CurrentUser, response: Response,
         except LookupError as error:
             raise HTTPException(status.HTTP_404_NOT_FOUND, str(error).strip("'\"")) from None
     response.headers["X-Total-Count"] = str(count_episodes(session, where))
-    return list_episodes(session, where=where, limit=page.limit, offset=page.offset)
+    return list_episodes(session, where=where, limit=page.limit, offset=page.offset, newest_first=newest_first)
 
 
 def _visible_episode(session, user, episode_id: int) -> Episode:
