@@ -3,8 +3,11 @@
 A dataset of real 96x96 simulator frames (bench/store.py records them: frames and physics
 states from the sim, replayed into the store) is loaded for training (load_dataset, both
 splits) and exported with the service (LeRobot with PNG images, robomimic, and LeRobot with
-video), each timed: *_steps_per_s (the best of three rounds, loading and exporting in turn;
-the video export once). Then a real `vbt serve` writes and streams the LeRobot and
+video). Each is timed in a process of its own, started for it, as `vbt train` loads a dataset
+and `vbt export` writes one: *_steps_per_s is the best of three rounds, loading and exporting
+in turn (the video export once), timing the work alone, not the start-up. (Timed one after
+another in one process, loading ran 1,491-2,276 steps/s after an export and 3,106-5,086 after
+another load: what ran before it, not loading itself, set the figure.) Then a real `vbt serve` writes and streams the LeRobot and
 robomimic exports to a client reading in 64 KB pieces, while the server's resident memory
 is sampled every 20 ms: server_rss_growth_mb is the largest rise over its resident memory
 before the first request. Fails unless the LeRobot and robomimic exports are at least as
@@ -53,9 +56,21 @@ def make_store(data_dir: Path, total: int) -> None:
     sessions.kw["bind"].dispose()
 
 
-def timed(fn) -> float:
+def timed_alone(data_dir: Path, what: str) -> float:
+    """Seconds `what` (load, or an EXPORTS name) takes in a new process of its own."""
+    out = subprocess.run([sys.executable, __file__, "--time", what, "--data-dir", str(data_dir)],
+                         check=True, capture_output=True, text=True).stdout
+    return json.loads(out.splitlines()[-1])["seconds"]
+
+
+def time_here(data_dir: Path, what: str) -> float:
+    sessions = open_store(f"sqlite:///{data_dir / 'vbt.db'}")
+    out = data_dir.parent / "out" / what
     start = time.perf_counter()
-    fn()
+    if what == "load":
+        load_both_splits(sessions)
+    else:
+        write_export(sessions, EXPORTS[what], out)
     return time.perf_counter() - start
 
 
@@ -135,30 +150,35 @@ def stream_through_server(root: Path) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=10_000, help="steps in the dataset")
+    parser.add_argument("--time", choices=["load", *EXPORTS], help=argparse.SUPPRESS)  # one timing, in this process
+    parser.add_argument("--data-dir", type=Path, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.time:
+        print(json.dumps({"seconds": time_here(args.data_dir, args.time)}))
+        return
     total = max(EPISODE_STEPS, args.steps // EPISODE_STEPS * EPISODE_STEPS)
     root = Path(tempfile.mkdtemp(prefix="vbt-bench-export-"))
+    data_dir = root / "vbt-data"
     try:
-        make_store(root / "vbt-data", total)
-        sessions = open_store(f"sqlite:///{root / 'vbt-data' / 'vbt.db'}")
-        loaded, load_s, export_s, sizes = 0, [], {name: [] for name in EXPORTS}, {}
+        make_store(data_dir, total)
+        sessions = open_store(f"sqlite:///{data_dir / 'vbt.db'}")
+        loaded = load_both_splits(sessions)
+        sessions.kw["bind"].dispose()
+        load_s, export_s, sizes = [], {name: [] for name in EXPORTS}, {}
         for round_ in range(ROUNDS):
-            start = time.perf_counter()
-            loaded = load_both_splits(sessions)
-            load_s.append(time.perf_counter() - start)
+            load_s.append(timed_alone(data_dir, "load"))
             for name, request in EXPORTS.items():
                 if request.video and round_:
                     continue  # not compared with loading: once is enough
+                export_s[name].append(timed_alone(data_dir, name))
                 out = root / "out" / name
-                export_s[name].append(timed(lambda: write_export(sessions, request, out)))
                 sizes[name] = sum(p.stat().st_size for p in out.rglob("*")) if out.is_dir() else out.stat().st_size
             shutil.rmtree(root / "out")
-        sessions.kw["bind"].dispose()
         server = stream_through_server(root)
     finally:
         shutil.rmtree(root, ignore_errors=True)
     result = {
-        "steps": loaded, "frame_size": [96, 96], "rounds": ROUNDS,
+        "steps": loaded, "frame_size": [96, 96], "rounds": ROUNDS, "each_in_a_new_process": True,
         "load_for_training_steps_per_s": round(loaded / min(load_s), 1),
         **{f"export_{name}_steps_per_s": round(total / min(s), 1) for name, s in export_s.items()},
         "export_mb": {name: round(size / 2**20, 1) for name, size in sizes.items()},
