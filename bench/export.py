@@ -7,10 +7,10 @@ video). Each is timed in a process of its own, started for it, as `vbt train` lo
 and `vbt export` writes one: *_steps_per_s is the best of three rounds, loading and exporting
 in turn (the video export once), timing the work alone, not the start-up. (Timed one after
 another in one process, loading ran 1,491-2,276 steps/s after an export and 3,106-5,086 after
-another load: what ran before it, not loading itself, set the figure.) Then a real `vbt serve` writes and streams the LeRobot and
-robomimic exports to a client reading in 64 KB pieces, while the server's resident memory
-is sampled every 20 ms: server_rss_growth_mb is the largest rise over its resident memory
-before the first request. Fails unless the LeRobot and robomimic exports are at least as
+another load: what ran before it, not loading itself, set the figure.) Then a real
+`vbt serve` writes and streams the LeRobot and robomimic exports to a client reading in 64 KB
+pieces, while the server's resident memory is sampled every 20 ms: server_rss_growth_mb is
+the largest rise over its resident memory before the first request. Fails unless the LeRobot and robomimic exports are at least as
 fast as loading, and the growth stays under 200 MB.
 
     vbt bench export [--steps 10000]

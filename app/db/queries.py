@@ -12,6 +12,7 @@ from app.db.models import (ROLES, SYSTEM_ACCOUNTS, Dataset, DatasetEpisode, Epis
                            KeyEvent, Step, User, Vote, utcnow)
 from app.db.votes import decided_episodes
 
+
 def get_or_create_user(session: Session, name: str, role: str = "operator") -> User:
     """The user called `name`; created with `role` if there is none yet (a name of
     SYSTEM_ACCOUNTS as the system's own account)."""

@@ -180,5 +180,3 @@ def majority_labels(session: Session, episode_ids: Sequence[int]) -> dict[int, b
     """{episode id: majority} for the decided episodes among `episode_ids` (a label source)."""
     rows = session.execute(decided_episodes().where(Vote.episode_id.in_(list(episode_ids))))
     return {episode_id: _decide(count, VOTES_PER_EPISODE) for episode_id, count in rows}
-
-
