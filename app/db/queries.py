@@ -6,6 +6,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from sqlalchemy import Select, exists, func, select
+from sqlalchemy.dialects.postgresql import insert as postgresql_insert
+from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from sqlalchemy.orm import Session, selectinload
 
 from app.db.models import (ROLES, SYSTEM_ACCOUNTS, Dataset, DatasetEpisode, Episode, Frame,
@@ -23,10 +25,13 @@ def get_or_create_user(session: Session, name: str, role: str = "operator") -> U
     system = name in SYSTEM_ACCOUNTS
     user = session.scalar(select(User).where(User.name == name))
     if user is None:
-        user = User(name=name, role=role, system=system)
-        session.add(user)
-        session.flush()
-    elif system and not user.system:
+        # Processes can race to create one account (two evaluation helpers recording their
+        # first rollouts at once): the second insert waits for the first and does nothing.
+        insert = {"sqlite": sqlite_insert, "postgresql": postgresql_insert}[session.get_bind().dialect.name]
+        session.execute(insert(User).values(name=name, role=role, system=system)
+                        .on_conflict_do_nothing(index_elements=[User.name]))
+        user = session.scalar(select(User).where(User.name == name))
+    if system and not user.system:
         raise ValueError(f"operator: {name!r} is a person's account here, not the system's; rename that user")
     return user
 

@@ -3,6 +3,7 @@ without storing anything."""
 
 from __future__ import annotations
 
+import threading
 import time
 
 import numpy as np
@@ -13,6 +14,7 @@ from store_helpers import SIM_CONFIG, SIZE, record_synthetic, synthetic_obs, syn
 from app.db.interrupted import beat, mark_interrupted
 from app.db.loading import load_episodes
 from app.db.models import Episode, Frame, KeyEvent, Step, User
+from app.db.queries import get_or_create_user
 from app.db.recorder import EpisodeRecorder
 from vbt_core.data.codec import decode_physics, decode_png
 from vbt_core.protocols.events import KeyEvent as Event
@@ -162,3 +164,35 @@ def test_real_simulator_episode_round_trips_losslessly(sessions):
     for blob, state in zip(stored, states, strict=True):
         np.testing.assert_array_equal(decode_physics(blob), state)
     assert SimConfig.from_dict(config_back) == config
+
+
+def test_two_processes_creating_one_account_at_once_share_it(sessions):
+    """The second of two concurrent first episodes by one system account (two evaluation
+    helpers at once) sees no account, then inserts while the first is still open: it waits,
+    and takes the first's account rather than failing on the unique name."""
+    inserted, commit, ids, errors = threading.Event(), threading.Event(), {}, []
+
+    def first():
+        with sessions.begin() as session:
+            ids["first"] = get_or_create_user(session, "evaluator").id
+            inserted.set()
+            commit.wait(30)
+
+    def second():
+        try:
+            with sessions.begin() as session:
+                ids["second"] = get_or_create_user(session, "evaluator").id
+        except Exception as error:  # noqa: BLE001 - the test reports what the second process met
+            errors.append(error)
+
+    threads = [threading.Thread(target=first), threading.Thread(target=second)]
+    threads[0].start()
+    assert inserted.wait(30)
+    threads[1].start()
+    time.sleep(1.0)  # the second has looked, found nothing and is waiting on the first's insert
+    commit.set()
+    for thread in threads:
+        thread.join(60)
+    assert errors == [] and ids["first"] == ids["second"]
+    with sessions() as session:
+        assert session.scalar(select(func.count()).select_from(User).where(User.name == "evaluator")) == 1
