@@ -10,8 +10,9 @@ another in one process, loading ran 1,491-2,276 steps/s after an export and 3,10
 another load: what ran before it, not loading itself, set the figure.) Then a real
 `vbt serve` writes and streams the LeRobot and robomimic exports to a client reading in 64 KB
 pieces, while the server's resident memory is sampled every 20 ms: server_rss_growth_mb is
-the largest rise over its resident memory before the first request. Fails unless the LeRobot and robomimic exports are at least as
-fast as loading, and the growth stays under 200 MB.
+the largest rise over its resident memory before the first request. Fails unless the
+LeRobot and robomimic exports are at least as fast as loading, and the growth stays under
+200 MB.
 
     vbt bench export [--steps 10000]
 """

@@ -37,7 +37,7 @@ from app.db.evaluations import evaluation_results
 from app.db.jobs import claim, finish, touch, worker_tag
 from app.db.migrate import open_store
 from app.db.models import Checkpoint, Dataset, Episode, Job, User
-from app.db.queries import get_dataset, get_or_create_user
+from app.db.queries import get_dataset
 from app.services.analysis import (check_not_trained_on, episode_values, episodes_values, key_step_episodes,
                                    model_of, split_q_values)
 from app.services.collection import SCRIPTED_OPERATOR, collect_scripted
@@ -135,8 +135,6 @@ class Study:
         needed = self.scale.steps_needed(kinds_of(self.grid))
         jobs = [(self.database_url, protocol, steps, self.scale.image_size) for protocol, steps in needed.items()]
         workers = min(self.workers, len(jobs))
-        with self.sessions.begin() as session:  # before the processes, which would race to create it
-            get_or_create_user(session, SCRIPTED_OPERATOR)
         if workers <= 1:
             for job in jobs:
                 collect_until(*job)
