@@ -24,23 +24,25 @@ import numpy as np
 from vbt_core.learn.config import AugmentConfig
 
 GEOMETRY = ("rotation", "crop")
-PIXELS = ("sharpness", "brightness", "contrast", "saturation", "hue", "shadow")
+SHARPNESS = ("sharpness",)
+COLOURS = ("brightness", "contrast", "saturation", "hue", "shadow")
 
 
 def augment(key: jax.Array, obs: dict[str, jax.Array], config: AugmentConfig) -> dict[str, jax.Array]:
     """Augment every frames entry (ndim 5) of the flat dict `obs`; vectors pass through.
     Every sample of every entry gets its own draws.
 
-    Two jitted stages, geometry then pixels, each with one random op for all draws and all
-    entries. Keep them separate jits (do not jit `augment` as a whole): XLA's CPU compiler drops optimization
-    barriers and fuses gathers into every consumer, so in one program the blur's reads
-    each redid the four-corner gather (and the resize before it): 5-15x slower.
+    Three jitted stages (STAGES: geometry, sharpness, colours), each with one random op for
+    all draws and all entries. Keep them separate jits (do not jit `augment` as a whole):
+    XLA's CPU compiler drops optimization barriers and fuses producers into every consumer,
+    so in one program the blur's reads each redid the four-corner gather (and the resize
+    before it), 5-15x slower, and the colour map's three reads of each pixel redid the blur
+    (sharpness and colours in one jit: 20 ms against 4.5 + 2.4 apart, one thread).
     """
     frames = {k: x for k, x in obs.items() if x.ndim == 5}
-    if frames and any(getattr(config, f) for f in GEOMETRY):
-        frames = geometry_stage(key, frames, config)
-    if frames and any(getattr(config, f) for f in PIXELS):
-        frames = pixel_stage(key, frames, config)
+    for names, stage in STAGES:
+        if frames and any(getattr(config, f) for f in names):
+            frames = stage(key, frames, config)
     return {**obs, **frames}
 
 
@@ -69,25 +71,25 @@ def geometry_sample(u: jax.Array, x: jax.Array, config: AugmentConfig) -> jax.Ar
     return warp(x, jnp.deg2rad(draw(u[0], config.rotation)), shift)
 
 
-def pixel_sample(u: jax.Array, x: jax.Array, config: AugmentConfig) -> jax.Array:
-    """(H, W, T, 3): one draw of each pixel augmentation for all T frames.
+def sharpness_sample(u: jax.Array, x: jax.Array, config: AugmentConfig) -> jax.Array:
+    """(H, W, T, 3): one sharpness draw for all T frames."""
+    return adjust_sharpness(x, draw(u[0], config.sharpness, 1.0))
 
-    In order: sharpness, brightness, contrast, saturation and hue, shadow, then one clip.
-    Brightness to hue are affine in the colour, so they are composed into one map
-    y = A v + o per sample (colour_affine); XLA ran the ops one by one 35% slower. Contrast
-    scales about the frames' mean before sharpening, which sharpening keeps but at the
-    borders: reading it after would compute the blur twice.
+
+def colour_sample(u: jax.Array, x: jax.Array, config: AugmentConfig) -> jax.Array:
+    """(H, W, T, 3): one draw of each colour augmentation for all T frames.
+
+    In order: brightness, contrast, saturation and hue, shadow, then one clip. Brightness to
+    hue are affine in the colour, so they are composed into one map y = A v + o per sample
+    (colour_affine); XLA ran the ops one by one 35% slower.
     """
-    mean = x.mean(axis=(0, 1))
-    if config.sharpness:
-        x = adjust_sharpness(x, draw(u[0], config.sharpness, 1.0))
     if any((config.brightness, config.contrast, config.saturation, config.hue)):
-        matrix, offset = colour_affine(mean, draw(u[1], config.brightness),
-                                       draw(u[2], config.contrast, 1.0),
-                                       colour_matrix(draw(u[3], config.saturation, 1.0), draw(u[4], config.hue)))
+        matrix, offset = colour_affine(x.mean(axis=(0, 1)), draw(u[0], config.brightness),
+                                       draw(u[1], config.contrast, 1.0),
+                                       colour_matrix(draw(u[2], config.saturation, 1.0), draw(u[3], config.hue)))
         x = mix_colours(x, matrix) + offset
     if config.shadow:
-        x = add_shadow(x, config.shadow * u[5], 2 * jnp.pi * u[6], draw(u[7], 0.5))
+        x = add_shadow(x, config.shadow * u[4], 2 * jnp.pi * u[5], draw(u[6], 0.5))
     return jnp.clip(x, 0, 1)
 
 
@@ -100,8 +102,9 @@ def colour_affine(mean: jax.Array, brightness: jax.Array, contrast: jax.Array,
     return contrast * matrix, offset
 
 
-geometry_stage = _per_sample(geometry_sample, 3, stream=0)
-pixel_stage = _per_sample(pixel_sample, 8, stream=1)
+STAGES = ((GEOMETRY, _per_sample(geometry_sample, 3, stream=0)),
+          (SHARPNESS, _per_sample(sharpness_sample, 1, stream=1)),
+          (COLOURS, _per_sample(colour_sample, 7, stream=2)))
 
 
 def warp(x: jax.Array, angle: jax.Array, shift: jax.Array) -> jax.Array:

@@ -1,7 +1,7 @@
 """One gradient step, shared by the algorithms; an algorithm is just its loss function.
 
-A step is four jitted stages: prepare the batch (layout, scale, normalise; frames not yet at
-the network's size are resized here), augment its geometry, augment its pixels, then
+A step is five jitted stages: prepare the batch (layout, scale, normalise; frames not yet at
+the network's size are resized here), augment its geometry, its sharpness, its colours, then
 `learn`: the gradient of the loss over all parameters, one Adam step, and the target
 network's Polyak update (encoder and critic together, agent.py). The stage boundaries are deliberate: XLA's CPU
 compiler ignores optimization barriers and, in one program, fused the resize and the
@@ -19,7 +19,7 @@ import jax
 import optax
 
 from vbt_core.learn.agent import Agent, target_part
-from vbt_core.learn.augment import GEOMETRY, PIXELS, augment, geometry_stage, pixel_stage
+from vbt_core.learn.augment import STAGES, augment
 from vbt_core.learn.config import TrainConfig
 from vbt_core.learn.keys import pack, unpack
 from vbt_core.learn.preprocess import prepare_batch
@@ -57,7 +57,7 @@ def learn(agent: Agent, batch: dict, key: jax.Array, config: TrainConfig, loss: 
 
 @dataclass(frozen=True)
 class Update:
-    """update(agent, batch, config) -> (agent, metrics): pure, like jaxrl's, in four jits."""
+    """update(agent, batch, config) -> (agent, metrics): pure, like jaxrl's, in five jits."""
 
     loss: Loss
     reads_next: bool = True  # BC never looks at next observations: they are not prepared
@@ -88,7 +88,7 @@ class Update:
         prepared = self.prepare(batch, config)
         frames = {f"{part}/{k}": x for part in ("observations", "next_observations") if part in prepared
                   for k, x in prepared[part].items() if x.ndim == 5}
-        for names, stage in ((GEOMETRY, geometry_stage), (PIXELS, pixel_stage)):
+        for names, stage in STAGES:
             if frames and any(getattr(config.augment, n) for n in names):
                 total += flops(stage, aug_key, frames, config=config.augment)
         batch = augment_batch(aug_key, prepared, config)
