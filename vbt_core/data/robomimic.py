@@ -36,6 +36,8 @@ ENV_NAME = "ShirtGrasp"
 # robomimic cannot roll out in it; offline training reads only the data.
 ENV_TYPE = 2
 MASKS = {"train": "train", "heldout": "valid"}  # our split -> robomimic's filter key
+_MAKE_PARENTS = h5py.h5p.create(h5py.h5p.LINK_CREATE)  # obs/ and next_obs/ made as needed
+_MAKE_PARENTS.set_create_intermediate_group(True)
 
 
 def action_scale(spec: EnvSpec) -> tuple[list[str], np.ndarray, np.ndarray]:
@@ -91,12 +93,21 @@ class RobomimicWriter:
 
     @staticmethod
     def _frames(demo: h5py.Group, key: str, frames: np.ndarray) -> None:
-        """A camera's T + 1 frames stored once; obs and next_obs are views of rows 0..T-1 and 1..T."""
+        """A camera's T + 1 frames stored once; obs and next_obs are views of rows 0..T-1 and 1..T.
+
+        The views are made with h5py's low-level calls (0.1 ms a view): through its
+        VirtualLayout and VirtualSource each took 0.45 ms, and the two views of a camera's
+        episode more than writing its 31 frames (0.5 ms)."""
         stored = demo.create_dataset(f"frames/{key}", data=frames)
-        for group, rows in (("obs", slice(0, -1)), ("next_obs", slice(1, None))):
-            layout = h5py.VirtualLayout((len(frames) - 1, *frames.shape[1:]), frames.dtype)
-            layout[:] = h5py.VirtualSource(".", stored.name, shape=frames.shape, dtype=frames.dtype)[rows]
-            demo.create_virtual_dataset(f"{group}/{key}", layout)
+        rows = (len(frames) - 1, *frames.shape[1:])
+        view = h5py.h5s.create_simple(rows)
+        for group, first in (("obs", 0), ("next_obs", 1)):
+            source = h5py.h5s.create_simple(frames.shape)
+            source.select_hyperslab((first,) + (0,) * (frames.ndim - 1), rows)
+            layout = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+            layout.set_virtual(view, b".", stored.name.encode(), source)
+            h5py.h5d.create(demo.id, f"{group}/{key}".encode(), h5py.h5t.py_create(frames.dtype), view,
+                            dcpl=layout, lcpl=_MAKE_PARENTS).close()
 
     @staticmethod
     def _states(demo: h5py.Group, blobs: list[bytes]) -> None:

@@ -187,6 +187,7 @@ def check_robomimic(path: Path, sessions, name: str = "d", split: str = "all") -
             for key in CAMERAS:
                 np.testing.assert_array_equal(demo[f"obs/{key}"][()], truth[key][:-1])
                 np.testing.assert_array_equal(demo[f"next_obs/{key}"][()], truth[key][1:])
+                assert demo[f"obs/{key}"].is_virtual and demo[f"next_obs/{key}"].is_virtual, "frames stored twice"
             for key in ("ee_pos", "gripper_closed"):
                 values = truth[key].reshape(steps + 1, -1)
                 np.testing.assert_array_equal(demo[f"obs/{key}"][()], values[:-1])
