@@ -23,6 +23,7 @@ from tqdm import tqdm
 
 from vbt_core.learn.agent import Agent, create_agent
 from vbt_core.learn.algorithms import ALGORITHMS
+from vbt_core.learn.allocator import keep_freed_memory
 from vbt_core.learn.checkpoint import Checkpoints
 from vbt_core.learn.config import TrainConfig
 from vbt_core.learn.prefetch import Prefetch
@@ -36,6 +37,7 @@ def train(config: TrainConfig, source: DataSource, workdir: str | Path, *,
     """Train `config.algo` on `source` up to `config.steps`, checkpointing into `workdir`."""
     if len(source) < 1:
         raise ValueError("source: has no transitions")
+    keep_freed_memory()
     source = at_image_size(source, config.network.image_size)
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
