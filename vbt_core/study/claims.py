@@ -35,7 +35,7 @@ def rate_claim(table: dict[str, dict], better: str, worse: str, paper: str) -> d
     return {"claim": f"{model_name(better)} succeeds more often than {model_name(worse)}", "paper": paper,
             "holds": holds,
             "measured": f"{a['rate']:.0%} of {a['rollouts']} against {b['rate']:.0%} of {b['rollouts']}: "
-                        f"{diff * 100:+.0f} points, " + (f"{diff / se:+.1f} s.e. (holds past {Z:g})" if se else "no spread")}
+                        f"{diff * 100:+.0f} points, " + (f"{diff / se:+.1f} s.e. (the rule: more than {Z:g})" if se else "no spread")}
 
 
 def best_claim(table: dict[str, dict], best: str, paper: str) -> dict:
