@@ -14,16 +14,16 @@ keeps up to 1 GB of freed memory for its next run.
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
+from functools import cache
 
 M_TRIM_THRESHOLD, M_TOP_PAD, M_MMAP_THRESHOLD = -1, -2, -3  # glibc's malloc.h
 KEEP = {M_MMAP_THRESHOLD: 1 << 30, M_TRIM_THRESHOLD: 1 << 30, M_TOP_PAD: 256 << 20}
 
 
+@cache  # process-wide settings: once is enough
 def keep_freed_memory() -> bool:
     """Tell glibc's malloc to keep freed memory (up to 1 GB); False where there is no glibc."""
-    name = ctypes.util.find_library("c")
-    mallopt = getattr(ctypes.CDLL(name), "mallopt", None) if name else None
+    mallopt = getattr(ctypes.CDLL(None), "mallopt", None)  # the process's own C library
     if mallopt is None:  # musl, macOS: their allocators have no such knobs
         return False
     return all(mallopt(param, value) == 1 for param, value in KEEP.items())

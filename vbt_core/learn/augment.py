@@ -37,13 +37,17 @@ def augment(key: jax.Array, obs: dict[str, jax.Array], config: AugmentConfig) ->
     XLA's CPU compiler drops optimization barriers and fuses producers into every consumer,
     so in one program the blur's reads each redid the four-corner gather (and the resize
     before it), 5-15x slower, and the colour map's three reads of each pixel redid the blur
-    (sharpness and colours in one jit: 20 ms against 4.5 + 2.4 apart, one thread).
+    (sharpness and colours in one jit: 19-24 ms against 4.4 + 2.6 apart, one thread).
     """
     frames = {k: x for k, x in obs.items() if x.ndim == 5}
-    for names, stage in STAGES:
-        if frames and any(getattr(config, f) for f in names):
-            frames = stage(key, frames, config)
+    for stage in enabled_stages(config) if frames else ():
+        frames = stage(key, frames, config)
     return {**obs, **frames}
+
+
+def enabled_stages(config: AugmentConfig) -> list:
+    """The STAGES with at least one augmentation turned on, in order."""
+    return [stage for names, stage in STAGES if any(getattr(config, f) for f in names)]
 
 
 def _per_sample(fn, num_draws: int, stream: int):

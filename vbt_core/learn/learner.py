@@ -19,7 +19,7 @@ import jax
 import optax
 
 from vbt_core.learn.agent import Agent, target_part
-from vbt_core.learn.augment import STAGES, augment
+from vbt_core.learn.augment import augment, enabled_stages
 from vbt_core.learn.config import TrainConfig
 from vbt_core.learn.keys import pack, unpack
 from vbt_core.learn.preprocess import prepare_batch
@@ -88,8 +88,7 @@ class Update:
         prepared = self.prepare(batch, config)
         frames = {f"{part}/{k}": x for part in ("observations", "next_observations") if part in prepared
                   for k, x in prepared[part].items() if x.ndim == 5}
-        for names, stage in STAGES:
-            if frames and any(getattr(config.augment, n) for n in names):
-                total += flops(stage, aug_key, frames, config=config.augment)
+        for stage in enabled_stages(config.augment) if frames else ():
+            total += flops(stage, aug_key, frames, config=config.augment)
         batch = augment_batch(aug_key, prepared, config)
         return total + flops(learn, agent, batch, loss_key, config=config, loss=self.loss)
