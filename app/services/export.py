@@ -16,6 +16,7 @@ import os
 import secrets
 import shutil
 import zipfile
+from collections import deque
 from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -38,6 +39,7 @@ from vbt_core.data.stored_episode import StoredEpisode
 FORMATS = {"lerobot": f"LeRobot dataset {CODEBASE_VERSION}", "robomimic": "robomimic HDF5 (v0.3 layout)"}
 EXPORT_SPLITS = (*SPLITS, "all")
 Progress = Callable[[int], None]  # called with the steps just written
+READ_AHEAD = 2  # episodes read and decoding while the writer writes one
 
 
 @dataclass(frozen=True)
@@ -112,17 +114,21 @@ def _write(session: Session, request: ExportRequest, plan: ExportPlan, dest: Pat
 
 
 def _decoded_ahead(episodes: Iterator[StoredEpisode]) -> Iterator[StoredEpisode]:
-    """The episodes with their frames decoded, each read and decoded on a background thread
-    while the writer writes the one before it (decoding lets go of the GIL)."""
-    def next_decoded() -> StoredEpisode | None:
+    """The episodes with their frames decoded. A reader thread reads each episode and starts
+    its frames decoding at once (StoredEpisode.decoding), READ_AHEAD episodes ahead of the
+    writer, so the decode threads have the next episode queued while the store is read and
+    the writer writes (decoding and HDF5's writes let go of the GIL). Decoding each episode
+    only after reading it, one ahead: a 10,000-step robomimic export took 3.12-4.12 s (median
+    3.48, 8 runs); this way 2.95-3.78 s (median 3.09), the runs alternating."""
+    def read() -> Callable[[], StoredEpisode] | None:
         episode = next(episodes, None)
-        return None if episode is None else episode.with_pixels()
+        return None if episode is None else episode.decoding()
 
-    with ThreadPoolExecutor(1, thread_name_prefix="export-read") as pool:
-        pending = pool.submit(next_decoded)
-        while (episode := pending.result()) is not None:
-            pending = pool.submit(next_decoded)
-            yield episode
+    with ThreadPoolExecutor(1, thread_name_prefix="export-read") as reader:
+        pending = deque(reader.submit(read) for _ in range(READ_AHEAD))
+        while (decoded := pending.popleft().result()) is not None:
+            pending.append(reader.submit(read))
+            yield decoded()
 
 
 def _partial(dest: Path) -> Path:

@@ -17,11 +17,19 @@
 
 States are written as the store keeps them: each is one zlib stream, which is what HDF5's
 gzip filter holds per chunk, so a chunk of one row is copied in without recompressing.
+
+The file is written once and read once (streamed, or opened by another tool), so after each
+demo the kernel is told it need not keep the pages written so far in its cache
+(POSIX_FADV_DONTNEED: it writes them back, then drops them). The cache then stays the size
+of a demo or two rather than the file's (605 MB for 10,000 steps, pushing the store's own
+pages out), and the kernel reuses the pages it has just dropped. Here (a VM whose fresh pages
+are slow to touch) a 10,000-step export's system time fell from 1.6-2.1 s to 1.05-1.13 s.
 """
 
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import h5py
@@ -90,6 +98,7 @@ class RobomimicWriter:
                 demo.create_dataset(f"next_obs/{key}", data=values[1:])
         self.masks[MASKS[episode.split]].append(name)
         self.total += steps
+        self._uncache()
 
     @staticmethod
     def _frames(demo: h5py.Group, key: str, frames: np.ndarray) -> None:
@@ -116,6 +125,11 @@ class RobomimicWriter:
                                      compression="gzip")
         for row, blob in enumerate(blobs):
             states.id.write_direct_chunk((row, 0), blob)
+
+    def _uncache(self) -> None:
+        """Let the kernel write back and drop the file's cached pages (the module docstring says why)."""
+        if hasattr(os, "posix_fadvise"):  # not on macOS or Windows
+            os.posix_fadvise(self.file.id.get_vfd_handle(), 0, 0, os.POSIX_FADV_DONTNEED)
 
     def close(self) -> None:
         self.data.attrs["total"] = self.total

@@ -7,13 +7,14 @@ Rewards and dones come from `rewards_and_masks`, the function training learns fr
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from vbt_core.contract import CAMERAS
-from vbt_core.data.codec import decode_pngs
+from vbt_core.data.codec import decode_pngs, start_decoding
 from vbt_core.data.transitions import rewards_and_masks
 
 
@@ -39,7 +40,7 @@ class StoredEpisode:
     gripper_closed: np.ndarray  # float32 (T+1,)
     frames: dict[str, list[bytes]]  # camera -> T + 1 PNGs
     physics: list[bytes] | None  # T zlib blobs, the state after each action; None if not read
-    pixels: dict[str, np.ndarray] | None = None  # camera -> all T + 1 frames decoded (with_pixels)
+    pixels: dict[str, np.ndarray] | None = None  # camera -> all T + 1 frames decoded (decoding)
 
     def __post_init__(self) -> None:
         steps = len(self.actions)
@@ -76,6 +77,8 @@ class StoredEpisode:
         pngs = self.frames[camera]
         return decode_pngs(pngs if indices is None else [pngs[i] for i in indices])
 
-    def with_pixels(self) -> StoredEpisode:
-        """This episode with every frame decoded, so that decoding can run ahead of a writer."""
-        return replace(self, pixels={camera: decode_pngs(self.frames[camera]) for camera in CAMERAS})
+    def decoding(self) -> Callable[[], StoredEpisode]:
+        """Start decoding every frame (codec.start_decoding); calling the result waits for them and
+        gives this episode with its pixels. So decoding can run ahead of a writer."""
+        pending = {camera: start_decoding(self.frames[camera]) for camera in CAMERAS}
+        return lambda: replace(self, pixels={camera: wait() for camera, wait in pending.items()})
