@@ -5,14 +5,18 @@ states from the sim, replayed into the store) is loaded for training (load_datas
 splits) and exported with the service (LeRobot with PNG images, robomimic, and LeRobot with
 video). Each is timed in a process of its own, started for it, as `vbt train` loads a dataset
 and `vbt export` writes one: *_steps_per_s is the best of three rounds, loading and exporting
-in turn (the video export once), timing the work alone, not the start-up. (Timed one after
-another in one process, loading ran 1,491-2,276 steps/s after an export and 3,106-5,086 after
-another load: what ran before it, not loading itself, set the figure.) Then a real
-`vbt serve` writes and streams the LeRobot and robomimic exports to a client reading in 64 KB
-pieces, while the server's resident memory is sampled every 20 ms: server_rss_growth_mb is
-the largest rise over its resident memory before the first request. Fails unless the
-LeRobot and robomimic exports are at least as fast as loading, and the growth stays under
-200 MB.
+in turn (the video export once), timing the work alone, not the start-up. Each process starts
+COLD_PAUSE_S after the one before it, so that it gets memory the machine has taken back, as
+a training or export run started by hand does. (Timed one after another in one process,
+loading ran 1,491-2,276 steps/s after an export and 3,106-5,086 after another load. In fresh
+processes started back to back, a load right after a load took 3.96-4.11 s, one started
+3-10 s later 5.3-6.7 s: this VM is slow to touch memory it has not touched lately, and a new
+process reuses what the one before freed. Either way what ran before it, not loading itself,
+set the figure.) Then a real `vbt serve` writes and streams the LeRobot and robomimic exports
+to a client reading in 64 KB pieces, while the server's resident memory is sampled every
+20 ms: server_rss_growth_mb is the largest rise over its resident memory before the first
+request. Fails unless the LeRobot and robomimic exports are at least as fast as loading, and
+the growth stays under 200 MB.
 
     vbt bench export [--steps 10000]
 """
@@ -36,13 +40,14 @@ from pathlib import Path
 from app.db.datasets import create_dataset
 from app.db.loading import load_dataset
 from app.db.migrate import open_store
-from app.services.export import ExportRequest, write_export
+from app.services.export import ExportRequest, plan_export, write_export
 from vbt_core.sim import SimConfig
 
 STORE_BENCH = runpy.run_path(str(Path(__file__).with_name("store.py")))
 EPISODE_STEPS = STORE_BENCH["EPISODE_STEPS"]
 RSS_LIMIT_MB = 200
 ROUNDS = 3  # load and export alternate this often and the best of each counts: this machine is shared
+COLD_PAUSE_S = 5.0  # between timed processes (the docstring says why)
 EXPORTS = {"lerobot": ExportRequest("bench", "lerobot"), "robomimic": ExportRequest("bench", "robomimic"),
            "lerobot_video": ExportRequest("bench", "lerobot", video=True)}
 
@@ -59,6 +64,7 @@ def make_store(data_dir: Path, total: int) -> None:
 
 def timed_alone(data_dir: Path, what: str) -> float:
     """Seconds `what` (load, or an EXPORTS name) takes in a new process of its own."""
+    time.sleep(COLD_PAUSE_S)
     out = subprocess.run([sys.executable, __file__, "--time", what, "--data-dir", str(data_dir)],
                          check=True, capture_output=True, text=True).stdout
     return json.loads(out.splitlines()[-1])["seconds"]
@@ -78,6 +84,16 @@ def time_here(data_dir: Path, what: str) -> float:
 def load_both_splits(sessions) -> int:
     with sessions() as session:
         return sum(len(load_dataset(session, "bench", split=split)) for split in ("train", "heldout"))
+
+
+def dataset_steps(data_dir: Path) -> int:
+    """The steps of the dataset's both splits, from the store's rows (loading them here would
+    leave memory for the next process to reuse: the docstring says why that matters)."""
+    sessions = open_store(f"sqlite:///{data_dir / 'vbt.db'}")
+    with sessions() as session:
+        steps = plan_export(session, ExportRequest("bench", "robomimic")).steps
+    sessions.kw["bind"].dispose()
+    return steps
 
 
 def rss_mb(pid: int) -> float:
@@ -162,9 +178,7 @@ def main() -> None:
     data_dir = root / "vbt-data"
     try:
         make_store(data_dir, total)
-        sessions = open_store(f"sqlite:///{data_dir / 'vbt.db'}")
-        loaded = load_both_splits(sessions)
-        sessions.kw["bind"].dispose()
+        loaded = dataset_steps(data_dir)
         load_s, export_s, sizes = [], {name: [] for name in EXPORTS}, {}
         for round_ in range(ROUNDS):
             load_s.append(timed_alone(data_dir, "load"))
