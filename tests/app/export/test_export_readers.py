@@ -1,8 +1,8 @@
 """Opt-in: the real readers open our exports. LeRobot and robomimic pull in torch, so they live
 in a side environment: set VBT_EXPORT_READERS_PYTHON to its python (README, "Tests"), e.g.
 
-    python3.11 -m venv /tmp/readers && /tmp/readers/bin/pip install lerobot matplotlib
-    /tmp/readers/bin/pip install --no-deps robomimic  # its own deps build egl_probe; the reader needs none
+    python3.11 -m venv /tmp/readers && /tmp/readers/bin/pip install lerobot matplotlib h5py
+    /tmp/readers/bin/pip install --no-deps robomimic  # its own deps build egl_probe; the reader needs only h5py
     VBT_EXPORT_READERS_PYTHON=/tmp/readers/bin/python pytest tests/app/export/test_export_readers.py
 
 Each test skips when the variable is unset or its python lacks the package."""
