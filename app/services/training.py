@@ -49,12 +49,16 @@ def check_trainable(session: Session, dataset: Dataset, config: TrainConfig) -> 
 
 def run_dir(data_dir: Path, dataset: str, version: int, config: TrainConfig) -> Path:
     """Where a run's checkpoints and metrics live; the same arguments name the same run. A
-    config whose learning part is not the defaults (another beta, say) gets a digest of it in
-    the name, so it never resumes a different run's checkpoints."""
+    config whose learning part or length is not the defaults (another beta, 30,000 steps) gets
+    a digest of them in the name, so it never resumes a different run's checkpoints. (Runs of
+    any length once shared a directory: a 30,000-step lever resumed the 10,000-step control's
+    run and pruned the checkpoint the control had registered.)"""
     name = f"{dataset}-v{version}-{config.algo}-{config.preset}-s{config.seed}"
-    learning = config.learning_part()
-    if learning != TrainConfig(algo=config.algo, preset=config.preset, seed=config.seed).learning_part():
-        name += "-" + hashlib.sha1(json.dumps(learning.to_dict(), sort_keys=True).encode()).hexdigest()[:8]
+    learning = config.learning_part().to_dict()
+    if config.steps != TrainConfig.steps:
+        learning["steps"] = config.steps
+    if learning != TrainConfig(algo=config.algo, preset=config.preset, seed=config.seed).learning_part().to_dict():
+        name += "-" + hashlib.sha1(json.dumps(learning, sort_keys=True).encode()).hexdigest()[:8]
     return Path(data_dir) / "runs" / name
 
 

@@ -44,6 +44,10 @@ def train(config: TrainConfig, source: DataSource, workdir: str | Path, *,
     checkpoints = Checkpoints(workdir, keep=config.keep_checkpoints)
     rng = np.random.default_rng(config.seed)
     start = checkpoints.latest_step() or 0
+    if start > config.steps:  # its checkpoint at config.steps may be pruned: never hand back a longer run
+        checkpoints.close()
+        raise ValueError(f"steps: {workdir} holds a run trained to {start} steps, past the {config.steps} "
+                         f"asked for; ask for {start} or more, or use a new workdir")
     if start:
         agent, meta = checkpoints.restore(start)
         check_resumable(config, TrainConfig.from_dict(meta["config"]))

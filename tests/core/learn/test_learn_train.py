@@ -64,6 +64,8 @@ def test_resume_refuses_a_different_learning_config(episodes, full_run):
     with pytest.raises(ValueError, match="gamma"):
         train(image_config(gamma=0.5), episodes, workdir)
     train(image_config(log_every=2), episodes, workdir)  # steps reached: nothing to do, no error
+    with pytest.raises(ValueError, match="steps: .* trained to 6 steps, past the 3"):
+        train(image_config(steps=3), episodes, workdir)  # its step-3 checkpoint is pruned: no longer run to hand back
 
 
 def test_loaded_model_evaluates_q_v_pi_on_raw_batches(episodes, full_run):
