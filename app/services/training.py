@@ -54,9 +54,7 @@ def run_dir(data_dir: Path, dataset: str, version: int, config: TrainConfig) -> 
     any length once shared a directory: a 30,000-step lever resumed the 10,000-step control's
     run and pruned the checkpoint the control had registered.)"""
     name = f"{dataset}-v{version}-{config.algo}-{config.preset}-s{config.seed}"
-    learning = config.learning_part().to_dict()
-    if config.steps != TrainConfig.steps:
-        learning["steps"] = config.steps
+    learning = {**config.learning_part().to_dict(), "steps": config.steps}
     if learning != TrainConfig(algo=config.algo, preset=config.preset, seed=config.seed).learning_part().to_dict():
         name += "-" + hashlib.sha1(json.dumps(learning, sort_keys=True).encode()).hexdigest()[:8]
     return Path(data_dir) / "runs" / name
