@@ -91,7 +91,7 @@ def dataset_steps(data_dir: Path) -> int:
     leave memory for the next process to reuse: the docstring says why that matters)."""
     sessions = open_store(f"sqlite:///{data_dir / 'vbt.db'}")
     with sessions() as session:
-        steps = plan_export(session, ExportRequest("bench", "robomimic")).steps
+        steps = plan_export(session, EXPORTS["robomimic"]).steps
     sessions.kw["bind"].dispose()
     return steps
 
