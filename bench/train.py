@@ -11,7 +11,8 @@ of random 96x96 frames, downsampled once to the preset's size as `train` does;
 FLOPs per step are XLA's cost analysis of the compiled stages; the peak is cores x clock x
 32 fp32 FLOP/cycle (AVX2: two FMA units of 8 lanes), and twice that where the CPU has
 AVX-512. Other processes on the machine slow every figure: `load_average_*` says how busy
-it was. `iql_no_augmentation` shows what the augmentations cost.
+it was. `iql_no_augmentation` shows what the augmentations cost, `iql_separate_encoders`
+what the paper's architecture costs (pi and V each with an encoder of their own).
 """
 
 from __future__ import annotations
@@ -129,6 +130,8 @@ def main() -> None:
     if "iql" in args.algos:  # what the augmentations cost
         runs.append(("iql_no_augmentation", TrainConfig(algo="iql", preset=args.preset, batch_size=args.batch_size,
                                                         augment=AugmentConfig.off())))
+        runs.append(("iql_separate_encoders", TrainConfig(algo="iql", preset=args.preset, batch_size=args.batch_size,
+                                                          encoders="separate")))
     for name, config in runs:
         result = bench(config, args.seconds, source)
         result["fraction_of_avx2_peak"] = round(result["achieved_gflops"] / peak["avx2_fma"], 3)

@@ -89,6 +89,8 @@ class EpisodeOut(BaseModel):
     key_events: list[KeyEventOut]
     trashed_at: UTCDatetime | None = Field(description="when it went to the trash; null: not in it")
     trash_reason: str | None
+    miss_mode: str | None = Field(description="how the scripted VBT operator missed on purpose "
+                                  "(premature, near, far); null for every other episode")
 
 
 class StepAction(BaseModel):
@@ -370,6 +372,8 @@ class TrainJobIn(BaseModel):
     seed: int = Field(0, ge=0, le=2**31 - 1)
     batch_size: int = Field(64, ge=1, le=4096)
     awac_weights: Literal["clipped", "batch"] | None = Field(None, description="AWAC only; default clipped")
+    encoders: Literal["shared", "separate"] = Field("shared", description="shared: one encoder for pi, Q and V, trained by Q "
+                                         "(fast); separate: pi and V each with their own (the paper's architecture)")
     net: NetIn | None = None
 
 
@@ -391,13 +395,41 @@ class ReproduceJobIn(BaseModel):
     seed: int = Field(0, ge=0, le=1_000_000, description="the study's seed")
 
 
-JobIn = Annotated[TrainJobIn | EvaluateJobIn | ReproduceJobIn, Field(discriminator="kind")]
+class BranchJobIn(BaseModel):
+    """Play on from a stored step: the stored action (or `action`), then the checkpoint's policy."""
+    model_config = ConfigDict(extra="forbid")
+    kind: Literal["analyze"]
+    checkpoint_id: int = Field(ge=1, le=MAX_ID, description="a checkpoint that learns a Q (IQL, AWAC)")
+    episode_id: int = Field(ge=1, le=MAX_ID)
+    step: int = Field(ge=0, le=10_000, description="branch at the observation before this action")
+    rollouts: int = Field(10, ge=1, le=200)
+    seed: int | None = Field(None, ge=0, le=2**31 - 1, description="rollout r samples from seed + r; default random")
+    action: StepAction | None = Field(None, description="the first action; default the stored one")
+
+
+JobIn = Annotated[TrainJobIn | EvaluateJobIn | ReproduceJobIn | BranchJobIn, Field(discriminator="kind")]
+
+
+class QGrid(BaseModel):
+    """Q(s_step, a) over dx by dy at the stored dz (`GET /checkpoints/{id}/q-grid`)."""
+    checkpoint_id: int
+    episode_id: int
+    step: int
+    dx: list[float] = Field(description="the grid's dx (metres), the stored action's among them")
+    dy: list[float]
+    dz: float = Field(description="the stored action's, for every cell")
+    q_open: list[list[float]] = Field(description="[dy][dx], gripper open")
+    q_closed: list[list[float]] = Field(description="[dy][dx], gripper closed")
+    stored: dict[str, float] = Field(description="the stored action (dx, dy, dz, gripper, terminate) and its q")
 
 
 class StudyClaim(BaseModel):
     claim: str
     paper: str
-    holds: bool
+    verdict: Literal["holds", "does not hold", "undetermined"] | None = Field(
+        None, description="none in a study reported before verdicts had intervals")
+    interval: list[float] | None = Field(None, description="the 95% interval of the claim's quantity, over seeds first")
+    holds: bool = Field(description="verdict == 'holds', for older readers")
     measured: str
 
 
@@ -423,7 +455,8 @@ class JobOut(BaseModel):
     attempt: int
     checkpoint_id: int | None = Field(description="the newest checkpoint the job saved")
     metrics: list[dict] | None = Field(description="train: one record per logged step; reproduce: one per "
-                                                   "stage reached (stage, share, message); null in lists")
+                                                   "stage reached (stage, share, message); analyze: one per "
+                                                   "rollout (return, success), then {summary}; null in lists")
     created_at: UTCDatetime
     started_at: UTCDatetime | None
     heartbeat_at: UTCDatetime | None
@@ -456,6 +489,9 @@ class EpisodeValues(BaseModel):
     num_steps: int
     q: list[float] = Field(description="Q(s_t, a_t), one per step")
     v: list[float] = Field(description="V(s_t), one per step")
+    g: list[float] = Field(description="G_t, the discounted return-to-go of the episode's stored rewards: "
+                                       "what Q(s_t, a_t) should predict")
+    gamma: float = Field(description="the discount G uses: the checkpoint's")
     key_events: list[KeyEventOut]
 
 
@@ -470,6 +506,8 @@ class KeyStepValues(BaseModel):
     v: Stat
     gap: Stat = Field(description="Q - V per episode: below zero where the critic calls the action worse "
                                   "than the policy's average from that state")
+    g: Stat = Field(description="G, the realised discounted return-to-go at the key step")
+    q_minus_g: Stat = Field(description="Q - G per episode: the critic's error against the return the data realised")
 
 
 class KeyStepSummary(BaseModel):
@@ -479,6 +517,31 @@ class KeyStepSummary(BaseModel):
     episodes: int = Field(description="n: the held-out vbt episodes holding all three key events")
     episode_ids: list[int] = Field(description="those episodes, the same for every compared checkpoint")
     key_steps: dict[str, KeyStepValues] = Field(description="per kind, Q and V at each episode's first such event")
+
+
+class CalibrationErrors(BaseModel):
+    n: int = Field(description="steps (overall) or episodes (at a key kind) averaged over")
+    mean_q_minus_g: float | None = Field(description="the critic's bias: above zero where Q promises more than the data realised")
+    mean_abs_q_minus_g: float | None
+
+
+class CalibrationBins(BaseModel):
+    edges: list[float] = Field(description="equal-width bins of G")
+    count: list[int]
+    mean_g: list[float | None]
+    mean_q: list[float | None] = Field(description="a calibrated critic's equals mean_g in every bin")
+
+
+class Calibration(BaseModel):
+    """Q against the realised return G on held-out episodes (`GET /checkpoints/{id}/calibration`)."""
+    checkpoint_id: int
+    dataset: str = Field(description="whose held-out episodes")
+    version: int
+    gamma: float
+    episodes: int
+    overall: CalibrationErrors
+    key_steps: dict[str, CalibrationErrors] = Field(description="per kind, at each episode's first such event")
+    bins: CalibrationBins
 
 
 class SplitHistogram(BaseModel):

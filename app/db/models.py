@@ -122,6 +122,9 @@ class Episode(Base):
     # disk until `vbt trash empty`; datasets built before keep it.
     trashed_at: Mapped[datetime | None]
     trash_reason: Mapped[str | None] = mapped_column(String(255))
+    # How the scripted VBT operator missed on purpose (vbt_core.protocols.scripted.MISS_MODES;
+    # migration 0014); None for every other episode, a person's included.
+    miss_mode: Mapped[str | None] = mapped_column(String(16))
 
     operator: Mapped[User] = relationship(lazy="joined")
     key_events: Mapped[list[KeyEvent]] = relationship(order_by="KeyEvent.step",

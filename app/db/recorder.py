@@ -62,11 +62,13 @@ def frame_row(episode_id: int, index: int, obs: Mapping[str, Any]) -> dict[str, 
 
 class EpisodeRecorder:
     """Records one episode at a time of `operator` (a user name; a user with role operator
-    is created if there is none) into the store behind `session_factory`."""
+    is created if there is none) into the store behind `session_factory`; `miss_mode` is
+    stored with each episode it starts (the scripted VBT operator's, else None)."""
 
-    def __init__(self, session_factory: sessionmaker[Session], operator: str):
+    def __init__(self, session_factory: sessionmaker[Session], operator: str, miss_mode: str | None = None):
         self._sessions = session_factory
         self.operator = operator
+        self.miss_mode = miss_mode
         self.episode_id: int | None = None
         self.num_steps = 0
         self._ended = False
@@ -86,7 +88,8 @@ class EpisodeRecorder:
             user = get_or_create_user(session, self.operator)
             episode = Episode(protocol=protocol, operator_id=user.id, seed=int(seed),
                               sim_config=_jsonable(dict(sim_config)), status="recording",
-                              num_steps=0, heartbeat_at=utcnow(), recorder=token)
+                              num_steps=0, heartbeat_at=utcnow(), recorder=token,
+                              miss_mode=self.miss_mode)
             session.add(episode)
             session.flush()
             frame["episode_id"] = episode.id

@@ -16,7 +16,8 @@ from app.db.loading import load_transitions
 from app.db.models import Checkpoint, Dataset, DatasetEpisode, Episode, KeyEvent
 from app.db.queries import dataset_episode_ids, get_dataset
 from vbt_core.learn import ALGORITHMS, Model, load_model
-from vbt_core.learn.analysis import batch_values, first_key_steps, histograms, key_step_values
+from vbt_core.learn.analysis import (batch_returns, batch_values, calibration, first_key_steps, histograms,
+                                     key_step_values)
 from vbt_core.protocols.vbt import VBTProtocol
 
 CACHED_MODELS = 4
@@ -46,14 +47,16 @@ def _cached(key: tuple, compute):
 
 
 def episodes_values(session: Session, models: list[Model], episode_ids: list[int]) -> list[dict[int, tuple]]:
-    """Per model, {episode id: (Q, V)} over `episode_ids`, CHUNK_EPISODES episodes loaded at once."""
+    """Per model, {episode id: (Q, V, G)} over `episode_ids`, CHUNK_EPISODES episodes loaded at
+    once; G is the return-to-go of the stored (simulator) rewards at the model's discount."""
     out: list[dict[int, tuple]] = [{} for _ in models]
     for start in range(0, len(episode_ids), CHUNK_EPISODES):
         chunk = episode_ids[start:start + CHUNK_EPISODES]
         data = transitions_of(session, chunk)
         for values, model in zip(out, models):
             for episode_id in chunk:
-                values[episode_id] = batch_values(model, data.episode(episode_id))
+                batch = data.episode(episode_id)
+                values[episode_id] = (*batch_values(model, batch), batch_returns(model, batch))
     return out
 
 
@@ -76,13 +79,14 @@ def transitions_of(session: Session, episode_ids: list[int]):
 
 
 def episode_values(session: Session, checkpoint: Checkpoint, episode_id: int) -> dict:
-    """{"q", "v", "key_events", "num_steps"}: one Q and one V per step of the episode."""
+    """{"q", "v", "g", "key_events", "num_steps"}: one Q, V and return-to-go G per step."""
     episode = session.get(Episode, episode_id)
     if episode is None or episode.status != "complete":
         raise LookupError(f"episode {episode_id}: no such complete episode")
-    q, v = batch_values(model_of(checkpoint), transitions_of(session, [episode_id]).episode(episode_id))
+    [values] = episodes_values(session, [model_of(checkpoint)], [episode_id])
+    q, v, g = values[episode_id]
     return {"episode_id": episode_id, "checkpoint_id": checkpoint.id, "num_steps": len(q),
-            "q": q.tolist(), "v": v.tolist(),
+            "q": q.tolist(), "v": v.tolist(), "g": g.tolist(), "gamma": model_of(checkpoint).config.gamma,
             "key_events": [{"step": e.step, "kind": e.kind} for e in episode.key_events]}
 
 
@@ -154,18 +158,55 @@ def key_step_comparison(session: Session, checkpoints: list[Checkpoint], dataset
     return _cached((str(session.get_bind().url), "key-steps", tuple(c.id for c in checkpoints), found.id), compute)
 
 
-def split_q_values(session: Session, checkpoint: Checkpoint) -> dict[str, np.ndarray]:
-    """Q over every training transition of the checkpoint and over every held-out one of its
-    dataset, CHUNK_EPISODES episodes at a time."""
+def checkpoint_calibration(session: Session, checkpoint: Checkpoint, dataset: str | None = None,
+                           version: int | None = None, bins: int = 10) -> dict:
+    """`calibration` of the checkpoint's Q against the realised return over the held-out
+    episodes of `dataset` (default: the checkpoint's own version), at each key kind's first
+    event where an episode has one. TrainingOverlap if it trained on any of them."""
+    if dataset is None:
+        dataset = checkpoint.dataset
+    if dataset == checkpoint.dataset and version is None:
+        version = checkpoint.dataset_version
+    found = get_dataset(session, dataset, version)
+    ids = dataset_episode_ids(session, found.id, "heldout")
+    if not ids:
+        raise LookupError(f"dataset {found.name} v{found.version}: holds no held-out episode")
+    check_not_trained_on(session, [checkpoint], ids, f"held-out episodes of {found.name} v{found.version}")
+
+    def compute() -> dict:
+        model = model_of(checkpoint)
+        [values] = episodes_values(session, [model], ids)
+        events = session.execute(select(KeyEvent.episode_id, KeyEvent.step, KeyEvent.kind)
+                                 .where(KeyEvent.episode_id.in_(ids))).all()
+        return {"checkpoint_id": checkpoint.id, "dataset": found.name, "version": found.version,
+                "gamma": model.config.gamma,
+                **calibration(values, first_key_steps(events, every_kind=False), bins)}
+
+    return _cached((str(session.get_bind().url), "calibration", checkpoint.id, found.id, bins), compute)
+
+
+def split_episode_q_values(session: Session, checkpoint: Checkpoint) -> dict[str, list[np.ndarray]]:
+    """Q over each training episode of the checkpoint and each held-out one of its dataset,
+    one array an episode (so that the episodes can be resampled), CHUNK_EPISODES at a time."""
     found = get_dataset(session, checkpoint.dataset, checkpoint.dataset_version)
 
-    def compute() -> dict[str, np.ndarray]:
+    def compute() -> dict[str, list[np.ndarray]]:
         q = {}
         for split in ("train", "heldout"):
             ids = dataset_episode_ids(session, found.id, split)
             [values] = episodes_values(session, [model_of(checkpoint)], ids)
-            q[split] = np.concatenate([values[i][0] for i in ids]) if ids else np.zeros(0)
+            q[split] = [values[i][0] for i in ids]
         return q
+
+    return _cached((str(session.get_bind().url), "split-episode-q", checkpoint.id), compute)
+
+
+def split_q_values(session: Session, checkpoint: Checkpoint) -> dict[str, np.ndarray]:
+    """Q over every training transition of the checkpoint and over every held-out one of its
+    dataset (split_episode_q_values, concatenated)."""
+    def compute() -> dict[str, np.ndarray]:
+        return {split: np.concatenate(episodes) if episodes else np.zeros(0)
+                for split, episodes in split_episode_q_values(session, checkpoint).items()}
 
     return _cached((str(session.get_bind().url), "split-q", checkpoint.id), compute)
 

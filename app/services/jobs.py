@@ -11,9 +11,10 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from app.db.jobs import create_job
-from app.db.models import Checkpoint, Job
+from app.db.models import Checkpoint, Episode, Job
 from app.db.queries import get_dataset
 from app.services.training import check_trainable, train_config
+from vbt_core.learn.algorithms import ALGORITHMS
 from vbt_core.study.plan import SCALES
 
 
@@ -46,8 +47,24 @@ def reproduce_params(session: Session, values: dict[str, Any]) -> dict:
     return {"scale": scale, "seeds": values.get("seeds") or SCALES[scale].seeds, "seed": values.get("seed", 0)}
 
 
+def analyze_params(session: Session, values: dict[str, Any]) -> dict:
+    """A branch from a stored step (services/branch.py): the checkpoint learns a Q, the episode
+    is complete and holds the step; the seed drawn if not given."""
+    checkpoint = session.get(Checkpoint, values["checkpoint_id"])
+    if checkpoint is None:
+        raise ValueError(f"checkpoint_id: no checkpoint {values['checkpoint_id']}")
+    if not ALGORITHMS[checkpoint.algo].learns_q:
+        raise ValueError(f"checkpoint_id: {checkpoint.id} was trained with {checkpoint.algo}, which learns no Q")
+    episode = session.get(Episode, values["episode_id"])
+    if episode is None or episode.status != "complete":
+        raise ValueError(f"episode_id: no complete episode {values['episode_id']}")
+    if not 0 <= values["step"] < episode.num_steps:
+        raise ValueError(f"step: expected 0..{episode.num_steps - 1} (a step of episode {episode.id}), got {values['step']}")
+    return {"analysis": "branch", "seed": secrets.randbits(31), **values}
+
+
 PARAMS: dict[str, Callable[[Session, dict[str, Any]], dict]] = {
-    "train": train_params, "evaluate": evaluate_params, "reproduce": reproduce_params}
+    "train": train_params, "evaluate": evaluate_params, "reproduce": reproduce_params, "analyze": analyze_params}
 
 
 def submit_job(session: Session, kind: str, values: dict[str, Any], user_id: int | None = None) -> Job:

@@ -39,18 +39,20 @@ from app.db.migrate import open_store
 from app.db.models import Checkpoint, Dataset, Episode, Job, User
 from app.db.queries import get_dataset
 from app.services.analysis import (check_not_trained_on, episode_values, episodes_values, key_step_episodes,
-                                   model_of, split_q_values)
+                                   model_of, split_episode_q_values, split_q_values)
 from app.services.collection import SCRIPTED_OPERATOR, collect_scripted
 from app.services.evaluation import run_evaluation
 from app.services.jobs import submit_job
 from app.services.training import train_config, train_on_dataset
 from app.settings import get_settings
 from vbt_core.learn import ALGORITHMS
-from vbt_core.learn.analysis import histograms, key_step_values
+from vbt_core.learn.analysis import KEY_KINDS, calibration, histograms, key_step_values
+from vbt_core.protocols.scripted import DEFAULT_MISS_MIX
 from vbt_core.sim import ShirtGraspEnv, SimConfig
 from vbt_core.study import figures
 from vbt_core.study.claims import paper_claims
 from vbt_core.study.folder import FIGURES
+from vbt_core.study.intervals import distance_draws, fixed_rng
 from vbt_core.study.plan import DATASETS, Scale, grid_of, kinds_of
 from vbt_core.study.report import write_report
 
@@ -205,6 +207,7 @@ class Study:
         results["timings"] = {**self.state["timings"]}
         drawn = {"table": (figures.success_rates, results["table"]), "curves": (figures.value_curves, results["curves"]),
                  "key_steps": (figures.key_step_bars, results["key_steps"]),
+                 "calibration": (figures.calibration_curves, results["key_steps"].get("calibration", {})),
                  "histograms": (figures.q_histograms, results["histograms"])}
         paths = {name: draw(data, self.out / FIGURES[name]) for name, (draw, data) in drawn.items()
                  if (data["models"] if name == "key_steps" else data)}  # a study of some models: what it has
@@ -218,6 +221,7 @@ class Study:
     def settings(self) -> dict:
         return {"scale": self.scale.to_dict(), "seed": self.seed, "label_source": LABEL_SOURCE,
                 "train": self.train_config("iql", 0).to_dict(), "train_overrides": self.train_overrides,
+                "vbt_miss_mix": DEFAULT_MISS_MIX,
                 "only": list(self.only),
                 "datasets": self.state["datasets"]}
 
@@ -246,8 +250,10 @@ class Study:
 
     def key_steps(self) -> tuple[dict, dict]:
         """Fig. 5's numbers (each model's Q and V averaged over its seeds, then mean +- s.e.
-        over the VBT dataset's held-out episodes) and Fig. 4's curves (seed 0, the first of
-        those episodes)."""
+        over the VBT dataset's held-out episodes), each seed's Q - V at every key step of
+        those episodes (the gap claims' intervals resample both), each model's calibration
+        against the realised return G over the same episodes, and Fig. 4's curves (seed 0,
+        the first of those episodes)."""
         vbt = self.state["datasets"]["vbt"]
         models = self.models(with_q=True)
         with self.sessions() as session:
@@ -257,24 +263,46 @@ class Study:
                 raise ValueError("vbt: the held-out split holds no episode with all three key events")
             checkpoints = {i: session.get(Checkpoint, i) for group in models.values() for i in group}
             check_not_trained_on(session, list(checkpoints.values()), ids, "key-step episodes")
-            summary, curves = {}, {}
+            summary, gaps, calibrated, curves = {}, {}, {}, {}
             for model, group in models.items():
                 per_seed = episodes_values(session, [model_of(checkpoints[i]) for i in group], ids)
-                mean = {e: tuple(np.mean([values[e][part] for values in per_seed], axis=0) for part in (0, 1))
+                mean = {e: tuple(np.mean([values[e][part] for values in per_seed], axis=0) for part in (0, 1, 2))
                         for e in ids}
                 summary[model] = key_step_values(mean, key_steps)
+                seed_gaps = [key_step_gaps(values, key_steps) for values in per_seed]
+                gaps[model] = {kind: [seed[kind] for seed in seed_gaps] for kind in KEY_KINDS}
+                calibrated[model] = calibration(mean, key_steps)
                 curves[model] = episode_values(session, checkpoints[group[0]], ids[0])
-        return {"episodes": len(ids), "episode_ids": ids, "models": summary}, curves
+        return {"episodes": len(ids), "episode_ids": ids, "models": summary, "per_seed": gaps,
+                "calibration": calibrated}, curves
 
     def histograms(self) -> dict:
-        """Fig. 6: seed 0's Q on its training and held-out transitions, with distances."""
-        models, out = self.models(with_q=True), {}
+        """Fig. 6: seed 0's Q on its training and held-out transitions, with distances, and
+        W1_REPS replicates of the Wasserstein-1 distance, each split's episodes resampled.
+        The replicates themselves are kept (not the per-episode Q they came from): the
+        overfit claim only subtracts two models' replicates, and they are a few thousand
+        floats where the Q of every transition would be the datasets' size."""
+        models, out, rng = self.models(with_q=True), {}, fixed_rng()
         with self.sessions() as session:
             for model in (m for m in HISTOGRAM_MODELS if m in models):
-                q = split_q_values(session, session.get(Checkpoint, models[model][0]))
+                checkpoint = session.get(Checkpoint, models[model][0])
+                q, episodes = split_q_values(session, checkpoint), split_episode_q_values(session, checkpoint)
+                draws = distance_draws(episodes["train"], episodes["heldout"], wasserstein_distance, rng)
                 out[model] = {**histograms(q, bins=30), "w1": float(wasserstein_distance(q["train"], q["heldout"])),
-                              "ks": float(ks_2samp(q["train"], q["heldout"]).statistic)}
+                              "w1_draws": draws.tolist(), "ks": float(ks_2samp(q["train"], q["heldout"]).statistic)}
         return out
+
+
+def key_step_gaps(values: dict[int, tuple], key_steps: dict[int, dict[str, int]]) -> dict[str, list[float]]:
+    """Per key kind, one seed's Q - V at each episode's key step (in `key_steps`' order), the
+    step read as key_step_values reads it."""
+    gaps: dict[str, list[float]] = {kind: [] for kind in KEY_KINDS}
+    for episode, steps in key_steps.items():
+        q, v, _ = values[episode]
+        for kind, step in steps.items():
+            t = min(step, len(q) - 1)  # an event may sit on the observation after the last action
+            gaps[kind].append(float(q[t] - v[t]))
+    return gaps
 
 
 # -- work done in worker processes ----------------------------------------------------------

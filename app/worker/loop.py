@@ -18,16 +18,17 @@ from app.settings import Settings
 from app.worker.context import Handler, JobContext, JobLost
 
 
-RUNNABLE_KINDS = ("train", "evaluate", "reproduce")  # what handlers() runs (JOB_KINDS' "analyze" is unused)
+RUNNABLE_KINDS = ("train", "evaluate", "reproduce", "analyze")  # what handlers() runs
 
 
 def handlers() -> dict[str, Handler]:
     # Imported here: they pull in JAX and MuJoCo, which `vbt serve` itself never needs.
+    from app.worker.analyze import analyze_job
     from app.worker.evaluate import evaluate_job
     from app.worker.reproduce import reproduce_job
     from app.worker.train import run_training
 
-    return {"train": run_training, "evaluate": evaluate_job, "reproduce": reproduce_job}
+    return {"train": run_training, "evaluate": evaluate_job, "reproduce": reproduce_job, "analyze": analyze_job}
 
 
 def _orphaned(settings: Settings) -> bool:

@@ -29,7 +29,7 @@ async function showList() {
   const { items, total } = await apiPage(`/episodes?${query}`);
   $("count").textContent = `${total} episode(s) match${items.length < total ? `; the first ${items.length} shown` : ""}.`;
   $("episode-rows").replaceChildren(...items.map((e) => {
-    const tr = row([e.id, e.protocol, e.status, e.num_steps, e.success,
+    const tr = row([e.id, e.miss_mode ? `${e.protocol} (${e.miss_mode})` : e.protocol, e.status, e.num_steps, e.success,
       e.operator, e.key_events.map((k) => `${k.kind}@${k.step}`).join(", ")]);
     tr.dataset.id = e.id;
     tr.onclick = () => openEpisode(e.id).catch((error) => { $("status").textContent = error.message; });
@@ -45,7 +45,7 @@ async function openEpisode(id) {
   $("viewer").hidden = false;
   $("v-id").textContent = id;
   const e = detail.episode;
-  $("v-summary").textContent = `${e.protocol} · ${e.status} · seed ${e.seed} · by ${e.operator} · simulator says `
+  $("v-summary").textContent = `${e.protocol}${e.miss_mode ? ` (${e.miss_mode} miss)` : ""} · ${e.status} · seed ${e.seed} · by ${e.operator} · simulator says `
     + `${e.success === null ? "n/a" : e.success ? "success" : "failure"}`
     + (e.operator_success === null ? "" : ` · operator said ${e.operator_success ? "success" : "failure"}`);
   const label = detail.label;
@@ -54,6 +54,9 @@ async function openEpisode(id) {
     : `Labelers: ${label.votes} of 3 votes so far; the label shows once decided.`;
   $("v-steps").textContent = detail.steps.length;
   $("v-checkpoint").value = "";
+  $("v-branch").hidden = true;
+  $("v-branch-heatmap").replaceChildren();
+  $("v-branch-note").textContent = "";
   $("v-values-note").textContent = "";
   await seek(0);
 }
@@ -82,7 +85,7 @@ function drawTimeline() {
   const n = shown.steps.length;
   const x = (i) => PAD + (W - 2 * PAD) * (n ? i / n : 0);
   const values = shown.values;
-  const all = values ? [...values.q, ...values.v] : [];
+  const all = values ? [...values.q, ...values.v, ...values.g] : [];
   const lo = Math.min(0, ...all), hi = Math.max(1, ...all);
   const y = (v) => H - PAD - (H - 2 * PAD) * (v - lo) / (hi - lo || 1);
   const line = (points, cls) => svg("polyline", { class: cls, points: points.map(([i, v]) => `${x(i)},${y(v)}`).join(" ") });
@@ -98,7 +101,8 @@ function drawTimeline() {
     parts.push(mark);
   }
   if (values) {
-    parts.push(line(values.q.map((q, i) => [i, q]), "q"), line(values.v.map((v, i) => [i, v]), "v"));
+    parts.push(line(values.q.map((q, i) => [i, q]), "q"), line(values.v.map((v, i) => [i, v]), "v"),
+      line(values.g.map((g, i) => [i, g]), "g"));
   }
   parts.push(svg("line", { class: "cursor", x1: x(step), x2: x(step), y1: 0, y2: H }));
   $("timeline").replaceChildren(...parts);
@@ -125,7 +129,9 @@ async function showValues() {
   if (checkpoint) {
     try {
       shown.values = await api(`/checkpoints/${checkpoint}/values?episode=${shown.episode.id}`);
-      $("v-values-note").textContent = `Q and V at ${shown.values.q.length} steps.`;
+      const bias = shown.values.q.reduce((sum, q, i) => sum + q - shown.values.g[i], 0) / shown.values.q.length;
+      $("v-values-note").textContent = `Q and V at ${shown.values.q.length} steps; mean Q - G ${bias.toFixed(3)} `
+        + `(G at gamma ${shown.values.gamma}).`;
     } catch (error) {
       $("v-values-note").textContent = error.message;
     }
@@ -155,7 +161,72 @@ $("filters").addEventListener("submit", (event) => {
   event.preventDefault();
   showList().catch((error) => { $("status").textContent = error.message; });
 });
-$("v-checkpoint").addEventListener("change", showValues);
+$("v-checkpoint").addEventListener("change", () => {
+  $("v-branch").hidden = !$("v-checkpoint").value;
+  showValues();
+});
+
+// --- branching from the step shown ---------------------------------------------------------
+// Q over dx by dy (the stored dz), gripper open and closed; the stored action ringed.
+function heatmap(grid) {
+  const cell = 22, left = 40, top = 24, gap = 30;
+  const all = [...grid.q_open.flat(), ...grid.q_closed.flat()];
+  const lo = Math.min(...all), hi = Math.max(...all);
+  const colour = (q) => `hsl(${220 - 220 * (q - lo) / (hi - lo || 1)}, 70%, 55%)`; // blue low, red high
+  const parts = [];
+  [["q_open", "gripper open", 0], ["q_closed", "gripper closed", 1]].forEach(([key, title, g], panel) => {
+    const x0 = left + panel * (grid.dx.length * cell + gap);
+    parts.push(svg("text", { x: x0, y: 14, "font-size": 12 }, `${title} (dz ${(100 * grid.dz).toFixed(1)} cm)`));
+    grid[key].forEach((rowQ, j) => rowQ.forEach((q, i) => {
+      const rect = svg("rect", { x: x0 + i * cell, y: top + (grid.dy.length - 1 - j) * cell, width: cell - 1,
+        height: cell - 1, fill: colour(q), "data-q": q, "data-dx": grid.dx[i], "data-dy": grid.dy[j], "data-gripper": g });
+      rect.append(svg("title", {}, `dx ${(100 * grid.dx[i]).toFixed(1)} cm, dy ${(100 * grid.dy[j]).toFixed(1)} cm: Q ${q.toFixed(3)}`));
+      parts.push(rect);
+    }));
+    if ((grid.stored.gripper > 0.5 ? 1 : 0) === g) {
+      const i = grid.dx.indexOf(grid.stored.dx), j = grid.dy.indexOf(grid.stored.dy);
+      parts.push(svg("circle", { class: "stored", cx: x0 + i * cell + cell / 2, cy: top + (grid.dy.length - 1 - j) * cell + cell / 2,
+        r: cell / 2 - 2, fill: "none", stroke: "#111", "stroke-width": 2 }));
+    }
+  });
+  parts.push(svg("text", { x: left, y: top + grid.dy.length * cell + 16, "font-size": 11 },
+    `dx across (-5..+5 cm), dy up; blue: Q ${lo.toFixed(3)}, red: Q ${hi.toFixed(3)}; ring: the stored action, Q ${grid.stored.q.toFixed(3)}`));
+  $("v-branch-heatmap").replaceChildren(...parts);
+}
+
+const branchStep = () => Math.min(step, shown.steps.length - 1);
+
+$("v-branch-grid").addEventListener("click", async () => {
+  try {
+    const grid = await api(`/checkpoints/${$("v-checkpoint").value}/q-grid?episode=${shown.episode.id}&step=${branchStep()}`);
+    heatmap(grid);
+    $("v-branch-note").textContent = `Q over actions at step ${grid.step}.`;
+  } catch (error) {
+    $("v-branch-note").textContent = error.message;
+  }
+});
+
+$("v-branch-play").addEventListener("click", async () => {
+  const at = branchStep();
+  try {
+    let job = await api("/jobs", { method: "POST", body: JSON.stringify({ kind: "analyze",
+      checkpoint_id: Number($("v-checkpoint").value), episode_id: shown.episode.id, step: at,
+      rollouts: Number($("v-branch-rollouts").value) }) });
+    $("v-branch-note").textContent = `Playing on from step ${at} (job ${job.id})...`;
+    while (!["done", "failed", "cancelled"].includes(job.status)) {
+      await new Promise((resolve) => setTimeout(resolve, 1000));
+      job = await api(`/jobs/${job.id}`);
+      $("v-branch-note").textContent = `Playing on from step ${at} (job ${job.id}): ${Math.round(100 * job.progress)}%`;
+    }
+    if (job.status !== "done") throw new Error(`job ${job.id} ${job.status}: ${job.error ?? ""}`);
+    const r = job.metrics[job.metrics.length - 1].summary;
+    $("v-branch-note").textContent = `From step ${r.step}, the stored action then the policy, ${r.rollouts} rollouts: `
+      + `mean discounted return ${r.mean_return.toFixed(3)}${r.se === null ? "" : ` ± ${r.se.toFixed(3)}`} `
+      + `(${r.successes} succeeded) against the critic's Q ${r.q.toFixed(3)}.`;
+  } catch (error) {
+    $("v-branch-note").textContent = error.message;
+  }
+});
 
 login(async (user) => {
   me = user;
@@ -172,4 +243,10 @@ login(async (user) => {
   const wanted = asked.get("episode");
   await showList();
   if (wanted) await openEpisode(Number(wanted));
+  if (wanted && asked.get("checkpoint") && [...$("v-checkpoint").options].some((o) => o.value === asked.get("checkpoint"))) {
+    $("v-checkpoint").value = asked.get("checkpoint");
+    $("v-branch").hidden = false;
+    await showValues();
+  }
+  if (wanted && asked.get("step")) await seek(Number(asked.get("step")));
 });

@@ -73,7 +73,8 @@ async function showLosses(jobId) {
 $("train-form").addEventListener("submit", async (event) => {
   event.preventDefault();
   const body = { kind: "train", dataset: $("train-dataset").value, algo: $("train-algo").value,
-    preset: $("train-preset").value, steps: Number($("train-steps").value), batch_size: Number($("train-batch").value) };
+    preset: $("train-preset").value, steps: Number($("train-steps").value), batch_size: Number($("train-batch").value),
+    encoders: $("train-encoders").value };
   try {
     if ($("train-net").value.trim()) body.net = JSON.parse($("train-net").value);
     const job = await api("/jobs", { method: "POST", body: JSON.stringify(body) });
@@ -88,6 +89,8 @@ $("train-form").addEventListener("submit", async (event) => {
 // --- checkpoints and values ---------------------------------------------------------------
 async function refreshCheckpoints() {
   const found = await api("/checkpoints");
+  $("values-empty").hidden = found.length > 0;
+  $("values-shown").hidden = found.length === 0;
   if (found.length === checkpoints.length) return;
   checkpoints = found;
   const options = () => found.map((c) => new Option(`#${c.id} ${c.algo} on ${c.dataset} v${c.dataset_version} @${c.step}`, c.id));
@@ -125,6 +128,9 @@ function eventMarkers(events) {
 
 async function showFrames(episodeId, step) {
   $("frame-step").textContent = step;
+  const c = checkpoint();
+  if (c && c.algo !== "bc") $("branch-link").href = `/episodes.html?episode=${episodeId}&step=${step}&checkpoint=${c.id}`;
+  $("branch-link").hidden = !c || c.algo === "bc";
   for (const camera of ["wrist", "overhead"]) {
     setImage($(`frame-${camera}`), await image(`/api/episodes/${episodeId}/frames/${step}/${camera}`));
   }
@@ -138,7 +144,8 @@ async function showValues() {
     const values = await api(`/checkpoints/${c.id}/values?episode=${episodeId}`);
     const steps = values.q.map((_, t) => t);
     let shown = -1;
-    plot("value-plot", ["Q(s_t, a_t)", "V(s_t)"], [steps, values.q, values.v], {
+    plot("value-plot", ["Q(s_t, a_t)", "V(s_t)", "G_t (realised return)"], [steps, values.q, values.v, values.g], {
+      perSeries: [{}, {}, { stroke: "#111", dash: [6, 4] }],
       hooks: { draw: [eventMarkers(values.key_events)], setCursor: [(u) => {
         const t = u.cursor.idx;
         if (t !== null && t !== undefined && t !== shown) { shown = t; showFrames(episodeId, t); }
@@ -225,7 +232,7 @@ $("key-refresh").addEventListener("click", async () => {
   const compared = summaries.map((s) => ({ s, c: withQ.find((c) => c.id === s.checkpoint_id) }));
   const name = (c) => `#${c.id} ${c.algo} on ${c.dataset} v${c.dataset_version}`;
   $("key-rows").replaceChildren(...compared.map(({ c, s }) => row([c.id, `${c.dataset} v${c.dataset_version}`, c.algo,
-    s.episodes, ...KEY_KINDS.map((k) => fmt(s.key_steps[k].q)), ...KEY_KINDS.map((k) => fmt(s.key_steps[k].v))])));
+    s.episodes, ...["q", "v", "g", "gap"].flatMap((head) => KEY_KINDS.map((k) => fmt(s.key_steps[k][head])))])));
   const series = (head) => compared.map(({ c, s }) => ({ label: name(c), values: KEY_KINDS.map((k) => s.key_steps[k][head]) }));
   const legend = compared.map(({ c }, i) => {
     const item = document.createElement("span");
@@ -260,7 +267,7 @@ $("eval-form").addEventListener("submit", async (event) => {
 });
 
 // --- the paper's study ---------------------------------------------------------------------
-const FIGURE_FILES = ["table1.png", "fig4_values.png", "fig5_key_steps.png", "fig6_histograms.png"];
+const FIGURE_FILES = ["table1.png", "fig4_values.png", "fig5_key_steps.png", "fig6_histograms.png", "calibration.png"];
 let shownFigures = ""; // which figures are on the page, so a refresh does not fetch them again
 
 async function showStudy(jobId) {
@@ -271,8 +278,9 @@ async function showStudy(jobId) {
     + `stages done: ${study.done.join(", ") || "none"}. ${stages.at(-1) || ""}${job.error ? ` Error: ${job.error}` : ""}`;
   $("study-claims").replaceChildren(...study.claims.map((c) => {
     const item = document.createElement("li");
-    item.className = c.holds ? "holds" : "fails";
-    item.textContent = `${c.holds ? "holds" : "does not hold"}: ${c.claim}. Measured: ${c.measured}. Paper: ${c.paper}.`;
+    const verdict = c.verdict ?? (c.holds ? "holds" : "does not hold"); // studies from before the three verdicts
+    item.className = { holds: "holds", "does not hold": "fails", undetermined: "undetermined" }[verdict];
+    item.textContent = `${verdict}: ${c.claim}. Measured: ${c.measured}. Paper: ${c.paper}.`;
     return item;
   }));
   const figures = FIGURE_FILES.filter((name) => study.files.includes(name));
@@ -306,6 +314,8 @@ login(async () => {
   showDatasets().then((datasets) => {
     const names = [...new Set(datasets.map((d) => d.name))];
     $("train-dataset").replaceChildren(...names.map((n) => new Option(`${n} (latest version)`, n)));
+    $("datasets-empty").hidden = names.length > 0;
+    $("train-form").hidden = names.length === 0;
   }).catch((error) => { $("status").textContent = error.message; });
   await refreshJobs();
   await refreshCheckpoints();

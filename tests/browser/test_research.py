@@ -29,6 +29,10 @@ def test_train_from_the_page_then_inspect_values(browser, server):
     page.click("#login-form button")
     page.wait_for_selector("#research:not([hidden])")
     page.wait_for_selector("#train-dataset option[value='d']", state="attached")
+    # No checkpoint yet: the value view says what to do, with no empty selects or image frames.
+    page.wait_for_selector("#values-empty", state="visible")
+    assert "Train IQL or AWAC" in page.text_content("#values-empty") and not page.is_visible("#frame-wrist")
+    assert not page.is_visible("#datasets-empty")
     page.select_option("#train-dataset", "d")
     page.fill("#train-steps", "1500")
     page.fill("#train-batch", "8")
@@ -47,7 +51,8 @@ def test_train_from_the_page_then_inspect_values(browser, server):
     page.wait_for_selector("#loss-plot .uplot")
     page.wait_for_selector("#value-plot .uplot", timeout=60_000)
     steps = int(page.get_attribute("#value-plot", "data-steps"))
-    assert steps > 0
+    assert steps > 0 and not page.is_visible("#values-empty")
+    assert "G_t (realised return)" in page.text_content("#value-plot .u-legend")  # the return beside Q and V
     assert "successful_grasp at step" in page.text_content("#value-events")
     over = page.locator("#value-plot .u-over")
     over.scroll_into_view_if_needed()
@@ -83,6 +88,10 @@ def test_train_from_the_page_then_inspect_values(browser, server):
     assert page.text_content("#key-set").startswith(f"n = {summary['episodes']}: the held-out vbt episodes of d v1")
     assert ", ".join(map(str, summary["episode_ids"])) in page.text_content("#key-set")
     assert page.text_content("#key-rows td:nth-child(4)") == str(summary["episodes"])
+    g_cells = page.eval_on_selector_all("#key-rows td:nth-child(n+11):nth-child(-n+13)", "tds => tds.map(t => t.textContent)")
+    assert g_cells[0].startswith(f"{summary['key_steps']['missed_grasp']['g']['mean']:.3f}")  # G beside Q and V
+    status, calibration = server.request("GET", f"/api/checkpoints/{checkpoint_id}/calibration", token)
+    assert status == 200 and calibration["overall"]["n"] > 0 and calibration["dataset"] == "d"
     q_cells = page.eval_on_selector_all("#key-rows td:nth-child(n+5):nth-child(-n+7)", "tds => tds.map(t => t.textContent)")
     charts = page.locator("#key-plot svg.bars")
     assert charts.count() == 2  # Q and V
@@ -127,8 +136,12 @@ def test_researcher_scrubs_an_episode_in_the_episode_browser(browser, server):
     page.wait_for_function(f"document.querySelectorAll('#episode-rows tr').length === {len(vbt_missed)}")
     assert page.text_content("#count").startswith(f"{len(vbt_missed)} episode(s) match")
     episode = vbt_missed[0]
+    assert episode["miss_mode"] in ("premature", "near")  # the scripted operator's default mix
+    row_text = page.text_content(f"#episode-rows tr[data-id='{episode['id']}']")
+    assert f"vbt ({episode['miss_mode']})" in row_text  # how it missed on purpose, in the list
     page.click(f"#episode-rows tr[data-id='{episode['id']}']")
     page.wait_for_selector("#v-wrist[data-step='0']")
+    assert page.text_content("#v-summary").startswith(f"vbt ({episode['miss_mode']} miss)")
     assert page.text_content("#v-steps") == str(episode["num_steps"])
     marks = page.eval_on_selector_all("#timeline line.event", "ls => ls.map(l => l.dataset.kind)")
     assert sorted(marks) == sorted(k["kind"] for k in episode["key_events"])
@@ -185,4 +198,47 @@ def test_researcher_scrubs_an_episode_in_the_episode_browser(browser, server):
     page.reload()
     page.get_by_text("Labelers see episodes only through the blinded labeling queue").wait_for()
     assert page.locator("#browser").is_hidden()
+    page.close()
+
+
+def test_researcher_branches_from_the_step_under_the_cursor(browser, server):
+    """After the training above: the research page's value view links the step under the
+    cursor to the episode browser, which draws Q over a grid of actions there (the stored
+    action ringed, its cell the served Q) and plays the policy on from that step in a job."""
+    token = server.add_user("bea-branch", "researcher")
+    page = browser.new_page(viewport={"width": 1300, "height": 1000})
+    page.goto(server.api + "/research.html")
+    page.fill("#token", token)
+    page.click("#login-form button")
+    page.wait_for_selector("#value-plot .uplot", timeout=60_000)
+    page.wait_for_selector("#branch-link:not([hidden])")
+    link = page.get_attribute("#branch-link", "href")
+    assert link.startswith("/episodes.html?episode=") and "&step=0&checkpoint=" in link
+    episode_id, checkpoint_id = int(link.split("episode=")[1].split("&")[0]), int(link.split("checkpoint=")[1])
+    step = 3
+    page.goto(server.api + link.replace("&step=0", f"&step={step}"))
+    page.wait_for_selector("#v-branch:not([hidden])")
+    page.wait_for_selector(f"#v-wrist[data-step='{step}']")
+    page.click("#v-branch-grid")
+    page.wait_for_selector("#v-branch-heatmap rect")
+    grid = server.request("GET", f"/api/checkpoints/{checkpoint_id}/q-grid?episode={episode_id}&step={step}", token)[1]
+    assert page.locator("#v-branch-heatmap rect").count() == 2 * len(grid["dx"]) * len(grid["dy"])
+    stored = grid["stored"]
+    ringed = page.locator(f"#v-branch-heatmap rect[data-dx='{stored['dx']}'][data-dy='{stored['dy']}']"
+                          f"[data-gripper='{int(stored['gripper'] > 0.5)}']")
+    served = server.request("GET", f"/api/checkpoints/{checkpoint_id}/values?episode={episode_id}", token)[1]["q"][step]
+    assert float(ringed.get_attribute("data-q")) == pytest.approx(served, abs=1e-5)
+    assert page.locator("#v-branch-heatmap circle.stored").count() == 1
+    page.fill("#v-branch-rollouts", "2")
+    page.click("#v-branch-play")
+    page.wait_for_function("document.querySelector('#v-branch-note').textContent.includes('mean discounted return')",
+                           timeout=240_000)
+    note = page.text_content("#v-branch-note")
+    assert f"From step {step}, the stored action then the policy, 2 rollouts" in note and "critic's Q" in note
+    job = next(j for j in server.request("GET", "/api/jobs", token)[1] if j["kind"] == "analyze")
+    summary = server.request("GET", f"/api/jobs/{job['id']}", token)[1]["metrics"][-1]["summary"]
+    assert summary["q"] == pytest.approx(served, abs=1e-5) and len(summary["returns"]) == 2
+    status, body = server.request("POST", "/api/jobs", token, {"kind": "analyze", "checkpoint_id": checkpoint_id,
+                                                               "episode_id": episode_id, "step": 10_000})
+    assert status == 422 and "step: expected 0.." in body["detail"]
     page.close()

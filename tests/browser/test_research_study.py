@@ -52,7 +52,7 @@ def test_smoke_study_from_the_shell_and_the_research_page(browser, server, tmp_p
     page.select_option("#study-scale", "smoke")
     page.click("#study-form button")
     page.wait_for_selector("#study-claims li", timeout=900_000)  # the worker resumed and reported
-    page.wait_for_function("document.querySelectorAll('#study-figures img').length === 4 && "
+    page.wait_for_function("document.querySelectorAll('#study-figures img').length === 5 && "
                            "[...document.querySelectorAll('#study-figures img')].every(i => i.naturalWidth > 0)")
     assert "stages done: collect, datasets, train, evaluate, analyse, report" in page.text_content("#study-status")
     shown = page.eval_on_selector_all("#study-claims li", "items => items.map(i => i.textContent)")
@@ -70,17 +70,25 @@ def test_smoke_study_from_the_shell_and_the_research_page(browser, server, tmp_p
     assert {r["rollouts"] for r in results["table"]} == {SCALES["smoke"].rollouts}
     with_q = [f"{kind}/{algo}" for kind, algo in GRID if algo != "bc"]
     assert list(results["key_steps"]["models"]) == with_q and results["key_steps"]["episodes"] >= 1
+    assert list(results["key_steps"]["per_seed"]) == with_q  # each seed's Q - V, for the gap claims' intervals
     assert list(results["curves"]) == with_q
     assert results["claims"] == paper_claims(results)  # the verdicts are the rules applied to these numbers
-    assert shown == [f"{'holds' if c['holds'] else 'does not hold'}: {c['claim']}. Measured: {c['measured']}. "
+    assert shown == [f"{c['verdict']}: {c['claim']}. Measured: {c['measured']}. "
                      f"Paper: {c['paper']}." for c in results["claims"]]
     report = (out / "REPORT.md").read_text()
     verdicts = [line for line in report.splitlines() if line.startswith("- **")]
     assert len(verdicts) == len(results["claims"])
-    assert all(line.startswith(("- **holds**", "- **does not hold**")) for line in verdicts)
+    assert [line.split("**")[1] for line in verdicts] == [c["verdict"] for c in results["claims"]]
+    assert {c["verdict"] for c in results["claims"]} <= {"holds", "does not hold", "undetermined"}
+    assert "\nPower: " in report
     assert "scale `smoke`" in report and "not the paper's sizes" in report
-    for name in ("table1.png", "fig4_values.png", "fig5_key_steps.png", "fig6_histograms.png"):
+    for name in ("table1.png", "fig4_values.png", "fig5_key_steps.png", "fig6_histograms.png", "calibration.png"):
         assert (out / name).read_bytes()[:8] == PNG and f"]({name})" in report
+    # The critic beside the realised return: a calibration row per model with a Q, G in Fig. 4 and 5.
+    assert list(results["key_steps"]["calibration"]) == with_q
+    assert "## The critic against the realised return" in report
+    assert all(len(results["curves"][m]["g"]) == len(results["curves"][m]["q"]) for m in with_q)
+    assert all("the critic's calibration there" in c["measured"] for c in results["claims"] if "Q well below V" in c["claim"])
 
     again = server.vbt("reproduce", "--scale", "smoke")
     assert again.returncode == 0 and f"report: {out / 'REPORT.md'}" in again.stdout

@@ -35,6 +35,16 @@ def rewards_and_masks(terminated: np.ndarray, success: bool) -> tuple[np.ndarray
     return episode_rewards(len(terminated), success), masks
 
 
+def returns_to_go(rewards: np.ndarray, masks: np.ndarray, gamma: float) -> np.ndarray:
+    """G_t = r_t + gamma * mask_t * G_{t+1} over one episode's transitions: the discounted
+    return that Q(s_t, a_t) should predict, realised in the data (a mask of 0 ends it)."""
+    returns = np.zeros(len(rewards), np.float64)
+    following = 0.0
+    for t in range(len(rewards) - 1, -1, -1):
+        following = returns[t] = rewards[t] + gamma * masks[t] * following
+    return returns
+
+
 def stack_indices(num_steps: int, offset: int = 0, stack: int = FRAME_STACK) -> np.ndarray:
     """(num_steps + 1, stack) rows of observation positions, oldest first, for o_0..o_T of one
     episode whose o_0 sits at `offset`; positions before o_0 repeat o_0."""

@@ -18,7 +18,7 @@ from flax.training.train_state import TrainState
 from vbt_core.learn.algorithms import ALGORITHMS
 from vbt_core.learn.config import TrainConfig
 from vbt_core.learn.keys import new_key, pack
-from vbt_core.learn.networks import Networks
+from vbt_core.learn.networks import Networks, own_encoder
 from vbt_core.learn.preprocess import prepare_observations
 from vbt_core.learn.source import example_observations
 
@@ -45,8 +45,11 @@ def init_params(config: TrainConfig, obs: dict, key: jax.Array) -> dict:
     params = {"encoder": nets.encoder.init(keys["encoder"], obs)}
     features = nets.encoder.apply(params["encoder"], obs)
     heads = {"actor": (features,), "critic": (features, jax.numpy.zeros((1, 5))), "value": (features,)}
-    for name in ALGORITHMS[config.algo].heads:
+    algo_heads = ALGORITHMS[config.algo].heads
+    for name in algo_heads:
         params[name] = getattr(nets, name).init(keys[name], *heads[name])
+        if config.encoders == "separate" and "critic" in algo_heads and name != "critic":
+            params[own_encoder(name)] = nets.encoder.init(jax.random.fold_in(keys[name], 1), obs)
     return params
 
 

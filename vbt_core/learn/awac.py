@@ -7,7 +7,9 @@
 - the target network (encoder and critic) soft-updated towards them (learner.py).
 
 The losses are summed and stepped together. The online encoder is trained by the Q loss;
-pi reads its features through stop_gradient. `targets` reads only the target encoder.
+pi reads its features through stop_gradient, or, with encoders "separate", an encoder of its
+own trained by its loss (networks.py). `targets` reads the target encoder (and pi's own
+encoder for a' ~ pi(s'), where it has one).
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import jax.numpy as jnp
 
 from vbt_core.learn.learner import Update
 from vbt_core.learn.losses import actor_loss, advantage_weights, batch_advantage_weights, critic_loss
-from vbt_core.learn.networks import Networks
+from vbt_core.learn.networks import Networks, head_features, own_encoder
 
 
 def targets(params, target, batch, key, config):
@@ -26,7 +28,10 @@ def targets(params, target, batch, key, config):
     target), so s' costs one encoder pass. A constant to the loss (losses.py stops it)."""
     nets = Networks.of(config.network)
     next_features = nets.encoder.apply(target["encoder"], batch["next_observations"])
-    next_actions = nets.actor.apply(params["actor"], next_features).sample(key)
+    pi_features = next_features
+    if own_encoder("actor") in params:
+        pi_features = nets.encoder.apply(params[own_encoder("actor")], batch["next_observations"])
+    next_actions = nets.actor.apply(params["actor"], pi_features).sample(key)
     next_q = nets.critic.apply(target["critic"], next_features, next_actions).min(0)
     return batch["rewards"] + config.gamma * batch["masks"] * next_q
 
@@ -38,7 +43,8 @@ def loss(params, target, batch, key, config):
     features = nets.encoder.apply(params["encoder"], batch["observations"])
     fixed = jax.lax.stop_gradient(features)
     actions = batch["actions"]
-    pi = nets.actor.apply(params["actor"], fixed)
+    pi_features = head_features(nets, params, "actor", batch["observations"], features)
+    pi = nets.actor.apply(params["actor"], pi_features)
     q_loss, q_info = critic_loss(nets, params["critic"], features, actions, td_target)
 
     # Q at the data's action and at `awac_samples` draws from pi: (1 + N, B).
@@ -47,7 +53,7 @@ def loss(params, target, batch, key, config):
     advantages = q[0] - q[1:].mean(0)
     weights = (batch_advantage_weights(advantages, config.beta) if config.awac_weights == "batch"
                else advantage_weights(advantages, config.beta, config.max_weight))
-    pi_loss, pi_info = actor_loss(nets, params["actor"], fixed, actions, weights)
+    pi_loss, pi_info = actor_loss(nets, params["actor"], pi_features, actions, weights)
     return q_loss + pi_loss, {**q_info, **pi_info, "v": q[1:].mean(), "advantage": advantages.mean()}
 
 

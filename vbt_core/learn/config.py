@@ -93,6 +93,7 @@ RESUMABLE_FIELDS = ("steps", "log_every", "checkpoint_every", "keep_checkpoints"
 
 
 WEIGHTINGS = ("clipped", "batch")
+ENCODERS = ("shared", "separate")
 
 
 def setting(default, help: str, choices: tuple | None = None):
@@ -118,6 +119,10 @@ class TrainConfig:
     awac_weights: str = setting("clipped", "AWAC's advantage weights: 'clipped', exp(beta A) clipped at "
                                 "max_weight (as IQL's), or 'batch', the softmax of beta A over the batch "
                                 "times its size (rlkit's AWAC default)", choices=WEIGHTINGS)
+    encoders: str = setting("shared", "'shared': one image encoder for pi, Q and V, trained by Q's loss "
+                            "(DrQ's; fast); 'separate': pi and V each with an encoder of their own, "
+                            "trained by their own losses (the paper's architecture; vbt bench train "
+                            "gives its cost)", choices=ENCODERS)
     augment: AugmentConfig = field(default_factory=AugmentConfig, metadata={"help": "image augmentation strengths"})
     net: NetConfig | None = setting(None, "the network; None: the preset's")
     log_every: int = setting(100, "steps between metric records")

@@ -21,7 +21,7 @@ from vbt_core.learn.algorithms import ALGORITHMS
 from vbt_core.learn.checkpoint import Checkpoints
 from vbt_core.learn.config import TrainConfig
 from vbt_core.learn.keys import new_key
-from vbt_core.learn.networks import Networks
+from vbt_core.learn.networks import Networks, own_encoder
 from vbt_core.learn.preprocess import denormalise_actions, normalise_actions, prepare_observations
 
 V_SAMPLES = 16  # draws from pi for AWAC's V = E_pi Q
@@ -29,12 +29,14 @@ V_SAMPLES = 16  # draws from pi for AWAC's V = E_pi Q
 inference = partial(jax.jit, static_argnames="config")
 
 
-def _features(params, obs, config):
-    return Networks.of(config.network).encoder.apply(params["encoder"], prepare_observations(obs, config.network.image_size))
+def _features(params, obs, config, head: str = "critic"):
+    """What `head` reads: its own encoder's features where it has one, else the shared encoder's."""
+    encoder = params.get(own_encoder(head), params["encoder"])
+    return Networks.of(config.network).encoder.apply(encoder, prepare_observations(obs, config.network.image_size))
 
 
 def _pi(params, obs, config):
-    return Networks.of(config.network).actor.apply(params["actor"], _features(params, obs, config))
+    return Networks.of(config.network).actor.apply(params["actor"], _features(params, obs, config, "actor"))
 
 
 @inference
@@ -45,11 +47,11 @@ def _q(params, obs, actions, config):
 
 @inference
 def _v(params, obs, config):
-    nets, features = Networks.of(config.network), _features(params, obs, config)
+    nets = Networks.of(config.network)
     if "value" in params:
-        return nets.value.apply(params["value"], features)
-    draws = nets.actor.apply(params["actor"], features).sample(new_key(0), V_SAMPLES)
-    return nets.critic.apply(params["critic"], features, draws).min(0).mean(0)
+        return nets.value.apply(params["value"], _features(params, obs, config, "value"))
+    draws = nets.actor.apply(params["actor"], _features(params, obs, config, "actor")).sample(new_key(0), V_SAMPLES)
+    return nets.critic.apply(params["critic"], _features(params, obs, config), draws).min(0).mean(0)
 
 
 @inference

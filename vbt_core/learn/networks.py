@@ -1,11 +1,13 @@
-"""Policy, twin-Q and V heads over one shared observation encoder.
+"""Policy, twin-Q and V heads over one shared observation encoder, or each over its own.
 
 The paper parameterises pi, Q and V "by the same neural architecture": image encoder, features
 concatenated with ee_pos and gripper_closed (and the action, for Q), then an MLP. Here the
 encoder is also shared, DrQ-style: it is trained by Q's TD loss (by the likelihood in BC),
 the policy and V read it through stop_gradient, and the targets read its Polyak average
 (agent.py). One encoder pass per batch instead of one per network is what makes image IQL
-train at ~20 steps/s on a 2-core CPU (bench/train.py).
+train at ~20 steps/s on a 2-core CPU (bench/train.py). With `TrainConfig.encoders` "separate",
+pi and V each have an encoder of their own (params "actor_encoder", "value_encoder"), trained
+by their own losses, as the paper has it; "encoder" is then Q's alone (BC's actor's, in BC).
 """
 
 from __future__ import annotations
@@ -80,3 +82,14 @@ class Networks:
     def of(cls, net: NetConfig) -> "Networks":
         return cls(ObservationEncoder(net), PolicyHead(net.hidden_dims), CriticHead(net.hidden_dims),
                    ValueHead(net.hidden_dims))
+
+
+def own_encoder(head: str) -> str:
+    return f"{head}_encoder"
+
+
+def head_features(nets: Networks, params: dict, head: str, obs, shared_features):
+    """The features `head` reads of `obs`: the shared encoder's (`shared_features`, through
+    stop_gradient: only Q's loss trains it), or the head's own encoder's, trained by its loss."""
+    own = params.get(own_encoder(head))
+    return jax.lax.stop_gradient(shared_features) if own is None else nets.encoder.apply(own, obs)

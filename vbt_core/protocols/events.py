@@ -2,8 +2,9 @@
 
 A close toggle cannot be judged when it happens, only by what follows: it is a
 `successful_grasp` once the shirt is held and lifted, a `missed_grasp` once the arm rises
-without holding it (or opens again without ever holding it), and a `held_grasp` when it held
-the shirt but let go before lifting it. An open toggle is a `recovery_open` when it follows a
+with neither the shirt held nor any of it lifted (or opens again without ever holding it;
+contact flickers off for a step while a held shirt rises, which alone is no miss), and a
+`held_grasp` when it held the shirt but let go before lifting it. An open toggle is a `recovery_open` when it follows a
 missed grasp, otherwise a `release`. Every event carries the step index of its toggle: the
 paper's value analysis (its Fig. 5) reads Q and V at exactly these steps.
 """
@@ -59,7 +60,7 @@ class ToggleClassifier:
             self._pending_held |= grasped
             if grasped and lift_fraction > LIFTED:
                 new.append(self._settle(SUCCESSFUL_GRASP))
-            elif not grasped and ee_z - self._pending_z > RISE_FOR_MISS:
+            elif not grasped and lift_fraction == 0.0 and ee_z - self._pending_z > RISE_FOR_MISS:
                 new.append(self._settle(MISSED_GRASP))
         return new
 

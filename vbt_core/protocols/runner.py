@@ -21,7 +21,7 @@ import numpy as np
 from vbt_core.contract import Action
 from vbt_core.protocols import Protocol, make_protocol
 from vbt_core.protocols.events import KeyEvent
-from vbt_core.sim import EnvState, ShirtGraspEnv
+from vbt_core.sim import ShirtGraspEnv
 
 ActionSource = Callable[[dict], Action]
 """The next action, given the observation just seen; StopIteration when it has no more."""
@@ -104,11 +104,8 @@ class EpisodeRunner:
         for step in steps:
             self.protocol.observe(step.action, {"ee_pos": step.ee_pos}, step.info)
         if steps:
-            # The tool target is not stored; the tool's position after the last step is within
-            # a few millimetres of it.
             last = steps[-1]
-            self.env.set_state(EnvState(seed, len(steps), tuple(float(x) for x in last.ee_pos),
-                                        int(last.action["gripper"]), physics))
+            self.env.restore(seed, [step.action for step in steps], physics)
             self.info = dict(last.info)
             if last.action["terminate"] or len(steps) >= self.env.config.max_steps:
                 # It had ended (the crash came between its last step and its completion): the

@@ -1,9 +1,19 @@
 """Scripted operators: one per protocol, playing it from privileged simulator state.
 
 They stand in for a human so datasets can be made and tests run without one, so they move
-like one: approach points are a little off, step sizes vary, they pause now and then, and each
-deliberate miss lands a different distance and direction from the shirt. Everything random
-comes from the operator's own seed.
+like one: approach points are a little off, step sizes vary, they pause now and then. Everything
+random comes from the operator's own seed.
+
+The VBT operator's deliberate miss comes in one of three modes, drawn per episode from a mix:
+
+- `premature`: hover over the grasp point and close there, 6 cm too high;
+- `near`: descend over the grasp point but close 2-3.5 cm short of the table, the fingers
+  shutting just above the cloth;
+- `far`: close beside the shirt, the open footprint 1-4 cm clear of the cloth.
+
+The first two are made from states that the success approach also passes through with a better
+action (descend), so the data holds both actions there and a critic can learn which was the
+mistake; the far miss is a state only ever followed by close (docs/critic.md).
 
 An operator is a generator of actions: it reads `env.privileged()` each time it resumes, which
 is after the env has applied its previous action.
@@ -16,17 +26,43 @@ from collections.abc import Callable, Iterator
 import numpy as np
 
 from vbt_core.contract import MAX_DELTA
+from vbt_core.data.mixing import check_mix
 from vbt_core.sim import Action, ShirtGraspEnv
 
 # Half-extents (m) of the open gripper's footprint on the table: the fingers open along
 # world x, the pads are 2.4 cm wide along y. A miss must keep this footprint off the cloth.
 FOOTPRINT = np.array([0.055, 0.015])
 HOVER = 0.06
+MISS_MODES = ("premature", "near", "far")
+DEFAULT_MISS_MIX = {"premature": 0.5, "near": 0.5}
+NEAR_MISS_HEIGHT = (0.02, 0.035)  # metres over the grasp point: 1.5 cm or lower holds the cloth
+_MISS_STREAM = 0x6D69  # the mode's own random stream: the rest of an episode's draws stay as they were
+
+
+def check_miss_mix(mix: dict[str, float]) -> dict[str, float]:
+    """The mix if its modes are known and its shares in (0, 1] sum to 1; else a ValueError."""
+    unknown = sorted(set(mix) - set(MISS_MODES))
+    if unknown:
+        raise ValueError(f"miss_mix: unknown modes {unknown}; allowed: {', '.join(MISS_MODES)}")
+    try:
+        return check_mix(mix)
+    except ValueError as error:
+        raise ValueError(f"miss_{error}") from None
+
+
+def draw_miss_mode(seed: int, mix: dict[str, float] | None = None) -> str:
+    """The VBT miss mode of the episode with operator seed `seed`, drawn from `mix`."""
+    mix = check_miss_mix(DEFAULT_MISS_MIX if mix is None else mix)
+    modes = [mode for mode in MISS_MODES if mode in mix]
+    shares = np.array([mix[mode] for mode in modes])
+    return modes[int(np.random.default_rng([seed, _MISS_STREAM]).choice(len(modes), p=shares / shares.sum()))]
 
 
 class ScriptedOperator:
-    def __init__(self, seed: int, approach_noise: float = 0.012, pause_probability: float = 0.04):
+    def __init__(self, seed: int, approach_noise: float = 0.012, pause_probability: float = 0.04,
+                 miss_mix: dict[str, float] | None = None):
         self.rng = np.random.default_rng(seed)
+        self.miss_mode = draw_miss_mode(seed, miss_mix)
         self.approach_noise = approach_noise
         self.pause_probability = pause_probability
         self.gripper = 0
@@ -97,9 +133,22 @@ class ScriptedOperator:
         yield Action(gripper=self.gripper, terminate=1)
 
     # -- protocols -------------------------------------------------------------------------
+    def missed_grasp(self, env: ShirtGraspEnv) -> Iterator[Action]:
+        """Close the way `self.miss_mode` says and start lifting, empty."""
+        if self.miss_mode == "far":
+            yield from self.pinch(env, self.miss_point(env), lift=self.rng.uniform(0.05, 0.1))
+            return
+        point = self.noisy(env.privileged()["grasp_point"])
+        point = np.array([point[0], point[1], 0.0])
+        yield from self.move(env, point + [0, 0, HOVER])
+        if self.miss_mode == "near":
+            yield from self.move(env, point + [0, 0, self.rng.uniform(*NEAR_MISS_HEIGHT)])
+        yield from self.set_gripper(1)
+        yield from self.move(env, env.target + [0, 0, self.rng.uniform(0.05, 0.1)])
+
     def vbt(self, env: ShirtGraspEnv) -> Iterator[Action]:
-        """Miss just beside the shirt and start lifting, open, go back, grasp and lift."""
-        yield from self.pinch(env, self.miss_point(env), lift=self.rng.uniform(0.05, 0.1))
+        """Miss on purpose and start lifting, open, go back, grasp and lift."""
+        yield from self.missed_grasp(env)
         yield from self.set_gripper(0)
         yield from self.grasp_and_lift(env)
         yield from self.terminate()

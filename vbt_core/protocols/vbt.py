@@ -8,10 +8,11 @@ from vbt_core.protocols.events import MISSED_GRASP, RECOVERY_OPEN, SUCCESSFUL_GR
 
 class VBTProtocol(Protocol):
     name = "vbt"
-    instruction = "Miss a grasp beside the shirt on purpose, recover, then grasp the shirt and lift it off the table."
+    instruction = "Miss a grasp of the shirt on purpose, recover, then grasp the shirt and lift it off the table."
     phases = ("failure", "recovery", "success", "done")
     prompts = {
-        "failure": "Phase 1 of 3: fail on purpose: close the gripper just beside the shirt and start to lift.",
+        "failure": ("Phase 1 of 3: fail on purpose, the way a real attempt fails: go to where you would grasp "
+                    "the shirt, then close too early (still above it) or just off its edge, and start to lift."),
         "recovery": "Phase 2 of 3: recover: open the gripper and move back to the shirt.",
         "success": "Phase 3 of 3: succeed: grasp the shirt and lift it off the table.",
         "done": "The shirt is lifted. Press terminate to save the episode.",

@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -77,7 +78,7 @@ class ShirtGraspEnv:
         act = parse_action(action)
         executed = contract.clip_action(act)
         wanted = self._target + np.array([executed.dx, executed.dy, executed.dz])
-        target = np.clip(wanted, self._low, self._high)
+        target = self._in_workspace(wanted)
         info: dict[str, Any] = {
             "action_clipped": executed != act,
             "ee_clipped": bool(np.any(target != wanted)),
@@ -93,6 +94,26 @@ class ShirtGraspEnv:
         info["step"] = self.step_count
         reward = contract.reward(self.done, info["success"])
         return self.observe(), reward, terminated, truncated, info
+
+    def _in_workspace(self, target: np.ndarray) -> np.ndarray:
+        return np.clip(target, self._low, self._high)
+
+    def restore(self, seed: int, actions: Sequence[Action | Mapping[str, Any]], physics: np.ndarray | None) -> dict:
+        """Put the env where a stored episode of scene `seed` stood after `actions`, given the
+        physics state stored after the last of them, and return that observation. The tool
+        target and gripper are not stored: they are replayed from the actions exactly as
+        step() moves them, so the restored env steps on as the recording did. No actions:
+        the seed's reset."""
+        if not actions:
+            return self.reset(seed=seed)
+        target, closed = np.asarray(self.config.start_pos, dtype=np.float64), 0
+        for action in map(parse_action, actions):
+            executed = contract.clip_action(action)
+            if not action.terminate:
+                target = self._in_workspace(target + np.array([executed.dx, executed.dy, executed.dz]))
+                closed = int(bool(action.gripper))
+        self.set_state(EnvState(seed, len(actions), tuple(float(x) for x in target), closed, physics))
+        return self.observe()
 
     def _move(self, target: np.ndarray, closed: bool) -> None:
         physics = self.physics

@@ -26,11 +26,14 @@ def _grid(count: int, width: float = 3.2, height: float = 2.6):
 
 
 def value_curves(curves: dict[str, dict], path: Path) -> Path:
-    """Fig. 4: Q(s_t, a_t) and V(s_t) over one held-out VBT episode, one panel per model."""
+    """Fig. 4: Q(s_t, a_t) and V(s_t) over one held-out VBT episode, beside the return G_t
+    the episode realised, one panel per model."""
     fig, axes = _grid(len(curves))
     for ax, (model, curve) in zip(axes, curves.items()):
         ax.plot(curve["q"], label="Q", color="tab:blue")
         ax.plot(curve["v"], label="V", color="tab:gray", linestyle="--")
+        if "g" in curve:  # results from before the return was drawn have none
+            ax.plot(curve["g"], label="G (realised)", color="black", linestyle=":")
         for event in curve["key_events"]:
             ax.axvline(event["step"], color=EVENT_COLOURS.get(event["kind"], "black"), alpha=0.6, linewidth=1)
         ax.set_title(model_name(model), fontsize=9)
@@ -56,6 +59,24 @@ def key_step_bars(key_steps: dict, path: Path) -> Path:
     axes[0].legend(fontsize=7)
     fig.suptitle(f"Q and V at the key steps of {key_steps['episodes']} held-out VBT episodes "
                  "(mean +- s.e.)", fontsize=9)
+    return _save(fig, path)
+
+
+def calibration_curves(calibrated: dict[str, dict], path: Path) -> Path:
+    """Q against the realised return G on the held-out VBT episodes, in bins of G, one panel
+    per model: a calibrated critic lies on the diagonal."""
+    fig, axes = _grid(len(calibrated))
+    for ax, (model, c) in zip(axes, calibrated.items()):
+        bins = c["bins"]
+        points = [(g, q) for g, q in zip(bins["mean_g"], bins["mean_q"]) if g is not None]
+        low = min(min(p) for p in points)
+        high = max(max(p) for p in points)
+        ax.plot([low, high], [low, high], color="tab:gray", linewidth=1)
+        ax.plot([p[0] for p in points], [p[1] for p in points], marker="o", color="tab:blue")
+        ax.set_title(f"{model_name(model)}: Q - G {c['overall']['mean_q_minus_g']:+.2f}", fontsize=9)
+        ax.set_xlabel("G (realised return)", fontsize=8)
+        ax.set_ylabel("mean Q", fontsize=8)
+    fig.suptitle("Calibration: mean Q against the realised return G, in bins of G (held-out VBT episodes)", fontsize=9)
     return _save(fig, path)
 
 

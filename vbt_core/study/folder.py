@@ -9,7 +9,7 @@ from pathlib import Path
 from vbt_core.study.plan import SCALES
 
 FIGURES = {"table": "table1.png", "curves": "fig4_values.png", "key_steps": "fig5_key_steps.png",
-           "histograms": "fig6_histograms.png"}
+           "histograms": "fig6_histograms.png", "calibration": "calibration.png"}
 FILES = ("REPORT.md", "results.json", *FIGURES.values())
 
 

@@ -1,11 +1,11 @@
-"""REPORT.md: the settings, Table 1, the figures and one line per claim, as measured."""
+"""REPORT.md: the settings, the verdict on each claim and the seeds it would take, Table 1, the figures, as measured."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from vbt_core.learn.analysis import KEY_KINDS
-from vbt_core.study.claims import model_name
+from vbt_core.study.claims import model_name, power_line
 
 
 def _pct(rate: float | None, se: float | None) -> str:
@@ -40,7 +40,12 @@ def write_report(out: Path, results: dict, claims: list[dict], figures: dict[str
             ("network preset", scale["preset"]), ("batch size", train["batch_size"]),
             ("beta (advantage multiplier)", train["beta"]), ("IQL expectile", train["expectile"]),
             ("AWAC weights", train["awac_weights"]), ("gamma", train["gamma"]),
+            ("image encoders", train.get("encoders", "shared") + (" (one for pi, Q and V, trained by Q)"
+                                                                if train.get("encoders", "shared") == "shared"
+                                                                else " (pi and V each with their own)")),
             ("label source", settings["label_source"]), ("study seed", settings["seed"]),
+            ("VBT's deliberate misses (scripted, drawn per episode)",
+             ", ".join(f"{mode} {share:.0%}" for mode, share in settings.get("vbt_miss_mix", {"far": 1.0}).items())),
             ("models", ", ".join(settings.get("only", [])) or "the paper's grid"),
             ("levers (TrainConfig fields set for every model)",
              ", ".join(f"{k}={v}" for k, v in settings.get("train_overrides", {}).items()) or "none")]
@@ -52,8 +57,8 @@ def write_report(out: Path, results: dict, claims: list[dict], figures: dict[str
         lines.append(f"| {d['name']} | {d['version']} | {d['train_steps']} | {d['train_episodes']} | "
                      f"{d['heldout_steps']} | {d['heldout_episodes']} |")
     lines += ["", "## The paper's claims, as measured here", ""]
-    lines += [f"- **{'holds' if c['holds'] else 'does not hold'}**: {c['claim']}. Measured: {c['measured']}. "
-              f"Paper: {c['paper']}." for c in claims]
+    lines += [f"- **{c['verdict']}**: {c['claim']}. Measured: {c['measured']}. Paper: {c['paper']}." for c in claims]
+    lines += ["", power_line({row["model"]: row for row in results["table"]})]
     lines += ["", "## Table 1: blinded A/B in the simulator", "",
               "Success as the simulator judges it (the shirt lifted past 80%); seeds pooled, each seed beside.", "",
               "| model | success | rollouts | per seed |", "|---|---|---|---|"]
@@ -63,14 +68,29 @@ def write_report(out: Path, results: dict, claims: list[dict], figures: dict[str
     lines += [*_figure("Table 1", figures, "table"),
               "## Fig. 5: Q and V at the key steps", "",
               f"Over the same {results['key_steps']['episodes']} held-out VBT episodes for every model "
-              "(each model's Q and V averaged over its seeds first); mean +- s.e.", "",
-              "| model | " + " | ".join(f"{k} Q | {k} V | {k} Q-V" for k in KEY_KINDS) + " |",
-              "|---|" + "---|" * (3 * len(KEY_KINDS))]
+              "(each model's Q and V averaged over its seeds first); mean +- s.e.; G, the return the "
+              "episode realised from that step, is what Q should predict.", "",
+              "| model | " + " | ".join(f"{k} Q | {k} V | {k} G | {k} Q-V" for k in KEY_KINDS) + " |",
+              "|---|" + "---|" * (4 * len(KEY_KINDS))]
     for model, steps in results["key_steps"]["models"].items():
-        cells = [_mean_se(steps[k][part]) for k in KEY_KINDS for part in ("q", "v", "gap")]
+        cells = [_mean_se(steps[k][part]) if part in steps[k] else "n/a" for k in KEY_KINDS for part in ("q", "v", "g", "gap")]
         lines.append(f"| {model_name(model)} | " + " | ".join(cells) + " |")
-    lines += [*_figure("Fig. 5", figures, "key_steps"),
-              "## Fig. 4: Q and V over one held-out VBT episode", *_figure("Fig. 4", figures, "curves"),
+    lines += [*_figure("Fig. 5", figures, "key_steps")]
+    calibrated = results["key_steps"].get("calibration", {})
+    if calibrated:
+        lines += ["## The critic against the realised return", "",
+                  "G is the discounted return-to-go each held-out VBT step realised (its stored rewards, "
+                  f"gamma {train['gamma']}); a critic that predicts returns has Q - G near 0. Over every step "
+                  "of the key-step episodes, and at each key step:", "",
+                  "| model | mean Q - G | mean abs(Q - G) | " + " | ".join(f"{k} Q - G" for k in KEY_KINDS) + " |",
+                  "|---|---|---|" + "---|" * len(KEY_KINDS)]
+        for model, c in calibrated.items():
+            at = [c["key_steps"][k]["mean_q_minus_g"] for k in KEY_KINDS]
+            lines.append(f"| {model_name(model)} | {c['overall']['mean_q_minus_g']:+.3f} | "
+                         f"{c['overall']['mean_abs_q_minus_g']:.3f} | "
+                         + " | ".join("n/a" if x is None else f"{x:+.3f}" for x in at) + " |")
+        lines += _figure("Calibration", figures, "calibration")
+    lines += ["## Fig. 4: Q and V over one held-out VBT episode", *_figure("Fig. 4", figures, "curves"),
               "## Fig. 6: Q on train and held-out transitions", "",
               "| model | train mean Q | held-out mean Q | Wasserstein-1 | KS statistic |", "|---|---|---|---|---|"]
     for model, h in results["histograms"].items():

@@ -5,10 +5,10 @@ from __future__ import annotations
 from fastapi import APIRouter, HTTPException, Query, Response, status
 
 from app.api.deps import MAX_ID, DbId, PageDep, QueryId, ResearcherUser, SessionDep
-from app.api.schemas import CheckpointOut, EpisodeValues, KeyStepSummary, QHistograms
+from app.api.schemas import Calibration, CheckpointOut, EpisodeValues, KeyStepSummary, QGrid, QHistograms
 from app.db.jobs import list_checkpoints
 from app.db.models import Checkpoint
-from app.services import analysis
+from app.services import analysis, branch
 
 router = APIRouter(prefix="/checkpoints", tags=["checkpoints"])
 
@@ -70,3 +70,21 @@ def q_histogram(checkpoint_id: DbId, session: SessionDep, _: ResearcherUser,
                 bins: int = Query(30, ge=2, le=200)):
     checkpoint = _checkpoint(session, checkpoint_id)
     return _computed(lambda: analysis.q_histograms(session, checkpoint, bins))
+
+
+@router.get("/{checkpoint_id}/calibration", response_model=Calibration)
+def calibration(checkpoint_id: DbId, session: SessionDep, _: ResearcherUser,
+                dataset: str | None = Query(None, description="whose held-out episodes; default the checkpoint's own version"),
+                version: int | None = Query(None, ge=1, le=MAX_ID),
+                bins: int = Query(10, ge=2, le=100)):
+    checkpoint = _checkpoint(session, checkpoint_id)
+    return _computed(lambda: analysis.checkpoint_calibration(session, checkpoint, dataset, version, bins))
+
+
+@router.get("/{checkpoint_id}/q-grid", response_model=QGrid)
+def q_grid(checkpoint_id: DbId, session: SessionDep, _: ResearcherUser,
+           episode: int = Query(ge=1, le=MAX_ID, description="episode id"),
+           step: int = Query(ge=0, le=10_000, description="the observation before this action"),
+           size: int = Query(branch.GRID, ge=3, le=41, description="cells a side over +-5 cm")):
+    checkpoint = _checkpoint(session, checkpoint_id)
+    return _computed(lambda: branch.q_grid(session, checkpoint, episode, step, size))

@@ -88,3 +88,15 @@ def test_users_rotate_and_revoke_from_the_shell(db_url, capsys):
     assert "ida" in listing and "(revoked)" in listing
     with pytest.raises(SystemExit, match="vbt users rotate: user 'nobody': not found"):
         main(["users", "rotate", "nobody"])
+
+
+def test_collect_stores_each_vbt_episodes_miss_mode_and_refuses_a_bad_mix(db_url, capsys):
+    with pytest.raises(SystemExit, match="vbt collect: miss_mix: unknown modes \\['early'\\]"):
+        main(["collect", "--protocol", "vbt", "--episodes", "1", "--miss-mix", "early=1"])
+    code, _ = run(capsys, "collect", "--protocol", "vbt", "--episodes", "2", "--miss-mix", "near=1",
+                  "--image-size", "16")
+    assert code == 0
+    run(capsys, "collect", "--protocol", "success", "--episodes", "1", "--image-size", "16")
+    _, out = run(capsys, "episodes", "--json")
+    assert sorted((e["protocol"], e["miss_mode"]) for e in json.loads(out)) == [
+        ("success", None), ("vbt", "near"), ("vbt", "near")]

@@ -32,7 +32,10 @@ def test_upgrade_empty_downgrade_one_step_upgrade_again(db_url):
     assert current_revision(db_url) == head_revision()
     assert table_names(db_url) == TABLES
     downgrade_database(db_url, "-1")
-    assert current_revision(db_url) == "0012" and table_names(db_url) == TABLES - {"rollout_claims"}
+    assert current_revision(db_url) == "0013"
+    assert "miss_mode" not in {c["name"] for c in inspect(make_engine(db_url)).get_columns("episodes")}
+    downgrade_database(db_url, "0012")
+    assert table_names(db_url) == TABLES - {"rollout_claims"}
     downgrade_database(db_url, "0011")
     columns = {c["name"] for c in inspect(make_engine(db_url)).get_columns("episodes")}
     assert "recorder" in columns and "heartbeat_at" not in columns

@@ -117,3 +117,39 @@ def test_histograms_read_every_transition_a_chunk_at_a_time_and_keep_the_result(
     np.testing.assert_allclose(np.sort(q["heldout"]), np.sort(whole), rtol=1e-5)
     with sessions() as session:
         assert analysis.split_q_values(session, session.get(Checkpoint, c1)) is q, "kept for the next request"
+
+
+def hand_returns(rewards: list[float], gamma: float) -> list[float]:
+    """G_t = sum over k >= t of gamma^(k - t) r_k, written out."""
+    return [sum(gamma ** (k - t) * rewards[k] for k in range(t, len(rewards))) for t in range(len(rewards))]
+
+
+@pytest.mark.parametrize("algo", ["iql", "awac"])
+def test_calibration_sets_q_against_hand_computed_returns_on_the_held_out_episodes(store, tmp_path, algo):
+    sessions, ids, (c1, _, _) = store
+    if algo == "awac":
+        config = train_config({"algo": "awac", "steps": 2, "batch_size": 4, "net": TINY_NET})
+        c1 = train_on_dataset(sessions, tmp_path, "d", config).id
+    with sessions() as session:
+        row = session.get(Checkpoint, c1)
+        result = analysis.checkpoint_calibration(session, row, bins=4)
+        values = analysis.episode_values(session, row, ids["a"])
+    # Every synthetic episode is a 6-step success: -0.01 a step, +1 on the last.
+    g = hand_returns([-0.01] * 5 + [1.0], 0.99)
+    assert values["g"] == pytest.approx(g) and values["gamma"] == 0.99
+    held_out = [ids[n] for n in ("a", "b", "coverage", "c")]
+    q = {e: curves(sessions, c1, e)[0] for e in held_out}
+    errors = np.concatenate([q[e] - g for e in held_out])
+    assert result["episodes"] == 4 and result["overall"]["n"] == 24
+    assert result["overall"]["mean_q_minus_g"] == pytest.approx(errors.mean(), abs=1e-5)
+    assert result["overall"]["mean_abs_q_minus_g"] == pytest.approx(np.abs(errors).mean(), abs=1e-5)
+    # At each kind, the episodes that hold it: a recovery in a, coverage and c (b has none).
+    recovery = [q[ids["a"]][2] - g[2], q[ids["coverage"]][2] - g[2], q[ids["c"]][3] - g[3]]
+    assert result["key_steps"]["recovery_open"]["n"] == 3
+    assert result["key_steps"]["recovery_open"]["mean_q_minus_g"] == pytest.approx(np.mean(recovery), abs=1e-5)
+    assert result["key_steps"]["missed_grasp"]["n"] == 4
+    bins = result["bins"]
+    assert sum(bins["count"]) == 24 and bins["edges"][0] == pytest.approx(min(g))
+    assert bins["count"][-1] == 8 and bins["mean_g"][-1] == pytest.approx((g[4] + g[5]) / 2)  # the top quarter of G
+    with sessions() as session, pytest.raises(analysis.TrainingOverlap):
+        analysis.checkpoint_calibration(session, session.get(Checkpoint, c1), "f")  # f holds out d's t1

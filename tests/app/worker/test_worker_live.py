@@ -66,6 +66,8 @@ def test_bad_jobs_are_refused_naming_the_field(server):
     assert status == 422 and "nope" in body["detail"]
     status, body = server.request("POST", "/api/jobs", server.researcher, {**train_params(5), "algo": "ppo"})
     assert status == 422
+    status, body = server.request("POST", "/api/jobs", server.researcher, {**train_params(5), "encoders": "many"})
+    assert status == 422 and "encoders" in body["detail"]
     operator = server.add_user("olga", "operator")
     assert server.request("POST", "/api/jobs", operator, train_params(5))[0] == 403
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from vbt_core.data import EpisodeArrays, TransitionDataset, episode_rewards, stack_indices
+from vbt_core.data.transitions import returns_to_go, rewards_and_masks
 from vbt_core.data.codec import decode_physics, decode_png, encode_physics, encode_png
 
 
@@ -89,3 +90,10 @@ def test_codecs_are_lossless():
     np.testing.assert_array_equal(decode_physics(encode_physics(state)), state)
     with pytest.raises(ValueError, match="frame"):
         encode_png(image.astype(np.float32))
+
+
+def test_returns_to_go_discount_the_rewards_that_follow_and_stop_at_a_terminal_mask():
+    rewards, masks = rewards_and_masks(np.array([False, False, True]), success=True)
+    assert np.allclose(returns_to_go(rewards, masks, 0.5), [-0.01 + 0.5 * (-0.01 + 0.5 * 1.0), -0.01 + 0.5, 1.0])
+    # A mask of 0 mid-array starts a new return: what follows is not bootstrapped into it.
+    assert np.allclose(returns_to_go(np.array([1.0, 2.0, 3.0]), np.array([1.0, 0.0, 0.0]), 0.9), [1.0 + 1.8, 2.0, 3.0])

@@ -12,6 +12,7 @@ from vbt_core.learn import AugmentConfig, TrainConfig, iql
 from vbt_core.learn.agent import create_agent, target_part
 from vbt_core.learn.algorithms import ALGORITHMS
 from vbt_core.learn.losses import critic_loss
+from vbt_core.learn.model import Model
 from vbt_core.learn.networks import Networks
 from vbt_core.learn.source import observation_spec
 
@@ -66,8 +67,27 @@ def test_bc_has_no_target_network():
     assert agent.target is None
 
 
-@pytest.mark.parametrize("algo", ["iql", "awac"])
-def test_targets_read_the_target_encoder_not_the_online_one(algo):
+def test_iqls_targets_are_the_target_q_and_v_of_the_next_state_through_the_online_encoder():
+    """target Q(s, a) = min of the target network's twins (target encoder and critic);
+    the TD target r + gamma * mask * V(s') with V(s') through the online encoder, which V
+    is trained on (the pixel IQL reference)."""
+    config, source, agent = setup("iql")
+    batch = ALGORITHMS["iql"].update.prepare(source.batch(np.arange(8)), config)
+    params, target, nets = agent.params, agent.target, Networks.of(config.network)
+    target = {**target, "encoder": perturbed(target["encoder"], 2)}  # so that the two encoders differ
+    target_q, td_target = jax.jit(iql.targets, static_argnames="config")(params, target, batch, None, config)
+    want_q = nets.critic.apply(target["critic"], nets.encoder.apply(target["encoder"], batch["observations"]),
+                               batch["actions"]).min(0)
+    next_v = nets.value.apply(params["value"], nets.encoder.apply(params["encoder"], batch["next_observations"]))
+    want_td = batch["rewards"] + config.gamma * batch["masks"] * next_v
+    assert np.allclose(target_q, want_q, rtol=1e-5, atol=1e-6)
+    assert np.allclose(td_target, want_td, rtol=1e-5, atol=1e-6)
+    through_target = nets.value.apply(params["value"], nets.encoder.apply(target["encoder"], batch["next_observations"]))
+    assert not np.allclose(td_target, batch["rewards"] + config.gamma * batch["masks"] * through_target)
+
+
+def test_awacs_targets_read_the_target_encoder_not_the_online_one():
+    algo = "awac"
     config, source, agent = setup(algo)
     targets = jax.jit(import_module(f"vbt_core.learn.{algo}").targets, static_argnames="config")
     batch = ALGORITHMS[algo].update.prepare(source.batch(np.arange(8)), config)
@@ -97,3 +117,41 @@ def test_only_qs_td_loss_trains_iqls_encoder():
     grads = jax.jit(jax.grad(iql.loss, has_aux=True), static_argnames="config")(params, target, batch, key, config)[0]
     for got, want in zip(jax.tree.leaves(grads["encoder"]), jax.tree.leaves(jax.jit(jax.grad(q_loss))(params["encoder"]))):
         assert np.allclose(got, want, rtol=1e-4, atol=1e-6)
+
+
+def test_separate_encoders_give_pi_and_v_their_own_trained_by_their_own_losses():
+    """encoders="separate" (the paper's architecture): IQL's pi and V each read an encoder of
+    their own, which their losses train; Q's loss trains Q's encoder alone. AWAC gets one for
+    pi; BC, with one network, none."""
+    config = TrainConfig(algo="iql", batch_size=8, tau=TAU, net=TINY_IMAGES, augment=AugmentConfig.off(),
+                         encoders="separate").learning_part()
+    source = image_source()
+    spec = observation_spec(source.batch(np.arange(1))["observations"])
+    agent = create_agent(config, spec)
+    assert set(agent.params) == {"encoder", "actor", "critic", "value", "actor_encoder", "value_encoder"}
+    assert set(agent.target) == {"encoder", "critic"}
+    for algo, extra in (("awac", {"actor_encoder"}), ("bc", set())):
+        other = create_agent(TrainConfig(algo=algo, net=TINY_IMAGES, encoders="separate").learning_part(), spec)
+        assert set(other.params) == {"encoder", "actor", *(["critic"] if algo == "awac" else [])} | extra
+    batch = ALGORITHMS["iql"].update.prepare(source.batch(np.arange(8)), config)
+    grads = jax.jit(jax.grad(iql.loss, has_aux=True), static_argnames="config")(
+        agent.params, agent.target, batch, jax.random.key(0), config)[0]
+    for name in ("encoder", "actor_encoder", "value_encoder"):
+        assert any(np.abs(g).max() > 0 for g in jax.tree.leaves(grads[name])), f"{name} is trained"
+    # Q's encoder gets the gradient of Q's TD loss alone.
+    nets = Networks.of(config.network)
+    _, td_target = iql.targets(agent.params, agent.target, batch, None, config)
+
+    def q_loss(encoder):
+        features = nets.encoder.apply(encoder, batch["observations"])
+        return critic_loss(nets, agent.params["critic"], features, batch["actions"], td_target)[0]
+
+    for got, want in zip(jax.tree.leaves(grads["encoder"]), jax.tree.leaves(jax.jit(jax.grad(q_loss))(agent.params["encoder"]))):
+        assert np.allclose(got, want, rtol=1e-4, atol=1e-6)
+    # A model reads each head's own encoder: V moves with V's encoder, Q does not.
+    raw = source.batch(np.arange(8))
+    model = Model(config, agent.params, target=agent.target)
+    moved = Model(config, {**agent.params, "value_encoder": perturbed(agent.params["value_encoder"], 3)},
+                  target=agent.target)
+    assert not np.allclose(model.v(raw["observations"]), moved.v(raw["observations"]))
+    assert np.array_equal(model.q(raw["observations"], raw["actions"]), moved.q(raw["observations"], raw["actions"]))

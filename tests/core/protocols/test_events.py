@@ -46,5 +46,10 @@ def test_a_shirt_that_slips_while_rising_is_a_miss():
     assert feed(stream) == [(0, "missed_grasp")]
 
 
+def test_contact_flickering_off_while_the_shirt_rises_is_no_miss():
+    stream = [(1, 0.01, True, 0.0), (1, 0.04, True, 0.05), (1, 0.07, False, 0.13), (1, 0.11, True, 0.35)]
+    assert feed(stream) == [(0, "successful_grasp")]
+
+
 def test_close_still_pending_at_the_end_is_judged():
     assert feed([(0, 0.1, False, 0.0), (1, 0.01, False, 0.0)]) == [(1, "missed_grasp")]
