@@ -19,11 +19,12 @@ serve: $(STAMP)
 	$(BIN)/vbt serve
 
 # The whole suite on SQLite; then, where VBT_TEST_POSTGRES_URL names a throwaway server
-# (scripts/test-postgres.sh, as .ci/run starts it), every test that has a store once more on
-# PostgreSQL (tests/core has none).
+# (scripts/test-postgres.sh, as .ci/run starts it), the store's tests once more on PostgreSQL:
+# tests/app, where every query, lock and migration runs (tests/core has no store; the pages of
+# tests/browser call the same API, and running them twice cost CI 20 of its 75 minutes).
 test: $(STAMP)
 	$(BIN)/pytest -q
-	@if [ -n "$$VBT_TEST_POSTGRES_URL" ]; then VBT_TEST_STORE=postgresql $(BIN)/pytest -q tests/app tests/browser; fi
+	@if [ -n "$$VBT_TEST_POSTGRES_URL" ]; then VBT_TEST_STORE=postgresql $(BIN)/pytest -q tests/app; fi
 
 bench: $(STAMP)
 	$(BIN)/vbt bench sim

@@ -8,12 +8,14 @@ import os
 import subprocess
 import sys
 import threading
+from pathlib import Path
 
 import uvicorn
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.api.main import create_app
-from app.auth import ADMIN_TOKEN_FILE, authenticate, ensure_admin
+from app.auth import ADMIN_TOKEN_FILE, authenticate, ensure_admin, forget_admin_token_file
+from app.db.engine import private_dir
 from app.db.interrupted import RecordingSweeper
 from app.db.migrate import open_store
 from app.db.models import User
@@ -24,10 +26,13 @@ from app.teleop.session import TeleopSession
 from vbt_core.sim import SimConfig
 
 
-def cockpit_callbacks(sessions: sessionmaker[Session]):
+def cockpit_callbacks(sessions: sessionmaker[Session], data_dir: Path):
     def login(token: str) -> User | None:
         with sessions() as session:
-            return authenticate(session, token)
+            user = authenticate(session, token)
+        if user is not None and user.role == "admin":
+            forget_admin_token_file(data_dir, token)  # its first use, as through the API
+        return user
 
     def resumable(user: User) -> list[int]:
         with sessions() as session:
@@ -84,12 +89,13 @@ class WorkerKeeper:
 
 
 def serve(settings: Settings, worker: bool = True) -> None:
+    private_dir(settings.data_dir)
     sessions = open_store(settings.database_url)
     with sessions.begin() as session:
         admin_token = ensure_admin(session, settings.data_dir)
     api_url = f"http://{settings.host}:{settings.api_port}/"
     cockpit_url = f"http://{settings.host}:{settings.cockpit_port}/"
-    cockpit = CockpitServer(settings.host, settings.cockpit_port, *cockpit_callbacks(sessions))
+    cockpit = CockpitServer(settings.host, settings.cockpit_port, *cockpit_callbacks(sessions, settings.data_dir))
     sweeper = RecordingSweeper(sessions, cockpit.recording_episodes)
     app = create_app(sessions, cockpit_url=cockpit_url)
     print("VBT Studio is up:")

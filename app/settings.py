@@ -35,6 +35,10 @@ class Settings(BaseSettings):
     operators_vote: bool = False
     # The side every frame a labeler sees is resampled to, whatever camera size recorded it.
     label_frame_size: int = Field(96, ge=16, le=512)
+    # The largest request body the API reads (bytes): larger ones are refused with 413 before
+    # a byte of them is read or a token checked (app/api/body_limit.py). Every body is small
+    # JSON; the largest a route needs (a dataset's mix, a job's params) is a few kilobytes.
+    max_body_bytes: int = Field(1 << 20, ge=1024)
     # Cockpit tabs one user may be logged in on at once (each runs a simulator).
     cockpit_tabs_per_user: int = Field(2, ge=1)
     # A `recording` episode whose writer has not beaten for this long (no step stored, no

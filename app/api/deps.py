@@ -59,6 +59,8 @@ def require_role(*roles: str) -> Callable[[User], User]:
     return check
 
 
+# The roles that see how episodes were made (protocols, operators, jobs, A/B arms).
+READERS = ("researcher", "admin")
 AdminUser = Annotated[User, Depends(require_role())]
 ResearcherUser = Annotated[User, Depends(require_role("researcher"))]
 

@@ -14,6 +14,8 @@ from fastapi.encoders import jsonable_encoder
 from fastapi.exceptions import RequestValidationError
 from fastapi.openapi.utils import get_openapi
 from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import compile_path
 
 from app.api.schemas import Error
 
@@ -38,8 +40,24 @@ async def validation_error(request: Request, exc: RequestValidationError) -> JSO
     return JSONResponse({"detail": describe(errors), "errors": errors}, status_code=422)
 
 
+async def method_not_allowed(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+    """405 with every method the path has in Allow (RFC 9110), not only those of the first
+    route that matched it (GET and POST of /api/jobs are two routes)."""
+    path = request.url.path
+    matches = [(template.count("{"), operations) for template, operations in request.app.openapi()["paths"].items()
+               if compile_path(template)[0].match(path)]
+    # /datasets/preview is its own resource, not /datasets/{name}: the fewest parameters win,
+    # as the router's order of routes has it
+    fewest = min((params for params, _ in matches), default=0)
+    methods = sorted({method.upper() for params, operations in matches if params == fewest for method in operations})
+    allow = ", ".join(methods)
+    return JSONResponse({"detail": f"method {request.method}: not allowed here; allowed: {allow}"},
+                        status_code=405, headers={"Allow": allow})
+
+
 def install(app: FastAPI) -> None:
     app.add_exception_handler(RequestValidationError, validation_error)
+    app.add_exception_handler(405, method_not_allowed)
 
     def openapi() -> dict:
         if app.openapi_schema:

@@ -9,7 +9,9 @@ from fastapi.staticfiles import StaticFiles
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.api import errors
+from app.api.body_limit import BodyLimit
 from app.api.routes import audit, checkpoints, datasets, episodes, evaluations, health, jobs, labels, research, users
+from app.settings import get_settings
 
 STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
 
@@ -17,6 +19,7 @@ STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
 def create_app(sessions: sessionmaker[Session], cockpit_url: str = "") -> FastAPI:
     app = FastAPI(title="VBT Studio", version="0.1.0")
     errors.install(app)
+    app.add_middleware(BodyLimit, max_bytes=get_settings().max_body_bytes)
     app.state.sessions = sessions
     app.state.cockpit_url = cockpit_url
     for module in (health, users, audit, episodes, labels, datasets, jobs, checkpoints, evaluations, research):
@@ -27,5 +30,8 @@ def create_app(sessions: sessionmaker[Session], cockpit_url: str = "") -> FastAP
         """Open: where the cockpit is, for the landing page's link."""
         return {"cockpit_url": app.state.cockpit_url}
 
-    app.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="static")
+    # The pages answer whatever no route matches. Not a mount at "/": a mount matches every
+    # path, so an API path asked with a method it lacks (OPTIONS) got StaticFiles' bare 405
+    # instead of the route's 405 with its Allow header (RFC 9110).
+    app.router.default = StaticFiles(directory=STATIC_DIR, html=True)
     return app

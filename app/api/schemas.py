@@ -7,7 +7,7 @@ differ."""
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, get_args
 
 from pydantic import (AfterValidator, AliasPath, BaseModel, ConfigDict, Field, PlainSerializer, StrictBool,
                       StringConstraints, model_validator)
@@ -57,7 +57,32 @@ class UserToken(BaseModel):
     token: str = Field(description="shown only now; the user's previous token no longer works")
 
 
-class UserCreate(BaseModel):
+def _admits(annotation: Any, kind: type) -> bool:
+    return annotation is kind or any(_admits(arg, kind) for arg in get_args(annotation))
+
+
+def _as_int(value: Any) -> Any:
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    return [_as_int(v) for v in value] if isinstance(value, list) else value
+
+
+class Body(BaseModel):
+    """A request body, read as its schema says: unknown fields and loose types (false for 0,
+    "3" for 3) are refused (strict mode), but 3.0 is an integer, as JSON Schema has it."""
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _integral_floats_are_integers(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        integers = {name for name, field in cls.model_fields.items()
+                    if _admits(field.annotation, int) and not _admits(field.annotation, float)}
+        return {name: _as_int(value) if name in integers else value for name, value in data.items()}
+
+
+class UserCreate(Body):
     name: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9._-]+$")
     role: Role
 
@@ -111,16 +136,15 @@ class EpisodeStep(BaseModel):
     gripper_closed: bool = Field(description="after the step")
 
 
-class TrashIn(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class TrashIn(Body):
     reason: Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, max_length=255)] = Field(
         description="why it goes to the trash (kept in the audit trail)")
 
 
-class DatasetRequest(BaseModel):
+class DatasetRequest(Body):
     """How to draw a dataset (`POST /datasets/preview` shows what it would hold)."""
-    model_config = ConfigDict(extra="forbid")
-    mix: dict[Protocol, float] = Field(description="share of the steps per protocol, each in (0, 1], summing to 1")
+    mix: dict[Protocol, Annotated[float, Field(gt=0, le=1)]] = Field(
+        min_length=1, description="share of the steps per protocol, each in (0, 1], summing to 1")
     steps: int = Field(ge=1, le=10_000_000, description="steps in all, train and held-out")
     holdout: float = Field(0.0, ge=0.0, lt=1.0, description="share of each component's episodes held out")
     seed: int = Field(0, ge=0, le=2**31 - 1)
@@ -229,7 +253,8 @@ class DatasetEpisodeOut(BaseModel):
 
 class DatasetDetail(DatasetOut):
     """One dataset version in full (`GET /datasets/{name}`)."""
-    episodes: list[DatasetEpisodeOut] = Field(description="train first, then held out, each by id")
+    episodes: list[DatasetEpisodeOut] = Field(description="a page of them (limit, offset; X-Total-Count: "
+                                                          "all), train first, then held out, each by id")
 
 
 class Error(BaseModel):
@@ -247,18 +272,21 @@ class WorkerOut(BaseModel):
 
 
 class Health(BaseModel):
+    """Anyone may ask whether the server is up; only researchers and admins learn more (running
+    jobs' ids and kinds would let a labeler match new queue items to the job that made them)."""
     status: Literal["ok", "degraded"] = Field(description="degraded: jobs are queued that no live worker takes")
-    database: str
-    workers: list[WorkerOut] = Field(description="the live workers: heartbeat within VBT_WORKER_TIMEOUT_S")
-    queued: int = Field(description="jobs waiting for a worker")
-    unserved: list[str] = Field(description="kinds of queued jobs that no live worker takes")
+    database: str | None = Field(None, description="researchers and admins only")
+    workers: list[WorkerOut] | None = Field(None, description="the live workers: heartbeat within "
+                                                              "VBT_WORKER_TIMEOUT_S (researchers and admins only)")
+    queued: int | None = Field(None, description="jobs waiting for a worker (researchers and admins only)")
+    unserved: list[str] | None = Field(None, description="kinds of queued jobs that no live worker takes "
+                                                         "(researchers and admins only)")
 
 
 # Labeling. What a labeler receives (LabelNext, VoteOut) holds nothing about how an episode was
 # made or what others voted: no protocol, operator, policy, length or ground truth.
 
-class VoteIn(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class VoteIn(Body):
     success: StrictBool = Field(description="true: the final frames show success; false: failure")
 
 
@@ -308,8 +336,7 @@ class EpisodeDetail(BaseModel):
     label: EpisodeLabel | None = Field(description="votes and the majority once decided; researchers and admins only")
 
 
-class ReopenIn(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class ReopenIn(Body):
     reason: str = Field(min_length=1, max_length=255)
 
 
@@ -349,9 +376,8 @@ class Disagreement(BaseModel):
 
 # Jobs, checkpoints, values, evaluations (the worker's part).
 
-class NetIn(BaseModel):
+class NetIn(Body):
     """An explicit network instead of the preset's (small tests, ablations)."""
-    model_config = ConfigDict(extra="forbid")
     # Bounded so that a network too large to train is refused here, not by the worker's memory.
     image_size: int = Field(ge=8, le=512)
     channels: list[Annotated[int, Field(ge=1, le=1024)]] = Field(min_length=1, max_length=6)
@@ -361,8 +387,7 @@ class NetIn(BaseModel):
     stem: Literal["conv", "patch"] = "conv"
 
 
-class TrainJobIn(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class TrainJobIn(Body):
     kind: Literal["train"]
     dataset: str = Field(min_length=1, max_length=128)
     version: int | None = Field(None, ge=1, le=MAX_ID, description="default: the latest")
@@ -377,8 +402,7 @@ class TrainJobIn(BaseModel):
     net: NetIn | None = None
 
 
-class EvaluateJobIn(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class EvaluateJobIn(Body):
     kind: Literal["evaluate"]
     checkpoint_ids: list[Annotated[int, Field(ge=1, le=MAX_ID)]] = Field(min_length=1, max_length=16,
                                                                       description="the policies under test")
@@ -386,8 +410,7 @@ class EvaluateJobIn(BaseModel):
     seed: int | None = Field(None, ge=0, le=2**31 - 1, description="draws the assignment; default random")
 
 
-class ReproduceJobIn(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class ReproduceJobIn(Body):
     kind: Literal["reproduce"]
     scale: Literal[*SCALES] = Field("smoke", description="smoke: minutes; small: about two hours on 2 cores; "
                                                           "paper: the paper's sizes, for a GPU")
@@ -395,9 +418,8 @@ class ReproduceJobIn(BaseModel):
     seed: int = Field(0, ge=0, le=1_000_000, description="the study's seed")
 
 
-class BranchJobIn(BaseModel):
+class BranchJobIn(Body):
     """Play on from a stored step: the stored action (or `action`), then the checkpoint's policy."""
-    model_config = ConfigDict(extra="forbid")
     kind: Literal["analyze"]
     checkpoint_id: int = Field(ge=1, le=MAX_ID, description="a checkpoint that learns a Q (IQL, AWAC)")
     episode_id: int = Field(ge=1, le=MAX_ID)

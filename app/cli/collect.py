@@ -1,4 +1,5 @@
-"""`vbt collect --protocol P --episodes N [--seed S]`: scripted episodes into the store."""
+"""`vbt collect --protocol P --episodes N [--seed S]`: scripted episodes into the store, on
+random scene seeds (stored with each episode) unless --seed gives the first of a run."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import argparse
 
 from tqdm import tqdm
 
-from app.services.collection import collect_scripted
+from app.services.collection import collect_scripted, random_seeds
 from app.db.migrate import open_store
 from vbt_core.data.mixing import parse_mix
 from vbt_core.protocols import COLLECTION_PROTOCOLS
@@ -23,7 +24,7 @@ def collect(args: argparse.Namespace) -> int:
         raise SystemExit(f"vbt collect: {error}") from None
     sessions = open_store()
     env = ShirtGraspEnv(SimConfig(image_height=args.image_size, image_width=args.image_size))
-    seeds = range(args.seed, args.seed + args.episodes)
+    seeds = random_seeds(args.episodes) if args.seed is None else range(args.seed, args.seed + args.episodes)
     conforming = successes = 0
     with tqdm(total=args.episodes, desc=f"collect {args.protocol}", unit="episode") as bar:
         for episode_id, result in collect_scripted(sessions, env, args.protocol, seeds, miss_mix):
@@ -40,7 +41,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("collect", help="record episodes with the scripted operator")
     parser.add_argument("--protocol", required=True, choices=sorted(COLLECTION_PROTOCOLS))
     parser.add_argument("--episodes", type=int, default=10)
-    parser.add_argument("--seed", type=int, default=0, help="first scene seed; episode i uses seed+i")
+    parser.add_argument("--seed", type=int, default=None,
+                        help="first scene seed, episode i using seed+i (default: random seeds, each stored)")
     parser.add_argument("--operator", choices=["scripted"], default="scripted",
                         help="who acts (humans use the cockpit)")
     parser.add_argument("--miss-mix", action="append",

@@ -5,7 +5,9 @@ and a busy timeout so a second process waits instead of failing."""
 
 from __future__ import annotations
 
+import logging
 import os
+import stat
 from pathlib import Path
 
 from sqlalchemy import Engine, create_engine, event
@@ -15,6 +17,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from app.settings import get_settings
 
 SQLITE_BUSY_TIMEOUT_MS = 30_000
+log = logging.getLogger(__name__)
 
 
 def _sqlite_pragmas(dbapi_connection, _record) -> None:
@@ -27,11 +30,18 @@ def _sqlite_pragmas(dbapi_connection, _record) -> None:
 
 
 def private_dir(path: Path) -> Path:
-    """`path` (and missing parents) created 0700: the store, checkpoints and tokens are the
+    """`path` (and missing parents) created 0700, or made 0700 if it exists (a Docker volume
+    is made 0755), saying so where it cannot be: the store, checkpoints and tokens are the
     lab's, not every local user's."""
     if not path.exists():
         path.mkdir(mode=0o700, parents=True)
-        os.chmod(path, 0o700)  # mkdir's mode is masked by the umask
+    mode = stat.S_IMODE(path.stat().st_mode)
+    if mode != 0o700:
+        try:
+            os.chmod(path, 0o700)  # mkdir's mode is masked by the umask
+        except OSError as error:
+            log.warning("%s is mode %o, readable by other local users, and cannot be made 0700: %s",
+                        path, mode, error)
     return path
 
 

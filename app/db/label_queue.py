@@ -4,28 +4,34 @@ frames a labeler is shown.
 Complete episodes join the queue with a random key. A labeler knows an item by that key only
 (never the episode's id, which tells collection order and with it blocks of one protocol or
 one A/B job), and only once the queue has served it to them (a lease): frames and votes of any
-other key are refused. Every frame they see is resampled to one size, and there are always
-RECENT_FRAMES frames before the final one (a short episode's first frame repeats), so neither
-the size nor the count tells how an episode was made. Callers commit.
+other key are refused. Every frame they see goes through one decode, resize and encode path
+to one size, stored uncompressed (so every frame's PNG has the same length: no byte of it
+tells the size or encoder it was recorded with), and there are always RECENT_FRAMES frames
+before the final one (a short episode's first frame repeats), so neither the bytes nor the
+count tells how an episode was made. Callers commit.
 """
 
 from __future__ import annotations
 
-import io
-import secrets
+import hashlib
 from collections.abc import Sequence
 
-from PIL import Image
+import cv2
+import numpy as np
 from sqlalchemy import Select, exists, func, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from app.db.models import CAMERAS, VOTES_PER_EPISODE, Episode, LabelLease, LabelRequest, User, Vote
 from app.db.queries import frame_png
-from vbt_core.data.codec import PNG_COMPRESS_LEVEL
 
 QUEUED_STATUSES = ("complete",)
 RECENT_FRAMES = 4  # frames before the final one that a labeler may ask to see
+# Keys a labeler may pass over in one sitting. Each labeler meets the queue in an order of
+# their own, fixed per item (`_rank`), and can look past only this many of its items: someone
+# handed a key cannot skip their way to it in a queue of any size, so colluders cannot pile
+# onto one item.
+MAX_SKIPS = 50
 
 
 def enqueue(session: Session, episode_ids: Sequence[int] | None = None, kind: str = "collection") -> int:
@@ -36,7 +42,7 @@ def enqueue(session: Session, episode_ids: Sequence[int] | None = None, kind: st
     if episode_ids is not None:
         query = query.where(Episode.id.in_(list(episode_ids)))
     missing = list(session.scalars(query))
-    session.add_all(LabelRequest(episode_id=i, key=secrets.token_urlsafe(18), kind=kind) for i in missing)
+    session.add_all(LabelRequest(episode_id=i, kind=kind) for i in missing)
     session.flush()
     return len(missing)
 
@@ -62,11 +68,23 @@ def _open_to(user: User) -> Select:
                    ~exists().where(Vote.episode_id == LabelRequest.episode_id, Vote.labeler_id == user.id)))
 
 
+def _rank(user: User, key: str) -> bytes:
+    """Where the item `key` stands in `user`'s order: the same each time they ask, unrelated
+    to anyone else's order, and unknown until the item is served (keys are secret)."""
+    return hashlib.blake2b(f"{user.id}:{key}".encode(), digest_size=8).digest()
+
+
 def next_request(session: Session, user: User, skip: Sequence[str] = ()) -> LabelRequest | None:
-    """A random request open to `user`, leaving out the keys in `skip`, leased to them."""
-    query = _open_to(user).where(LabelRequest.key.not_in(list(skip)))
-    request = session.scalar(query.order_by(func.random()).limit(1))
-    if request is not None and leased(session, request.key, user) is None:
+    """The first request in `user`'s order that is open to them, leaving out the keys in
+    `skip` (at most MAX_SKIPS), leased to them."""
+    if len(skip) > MAX_SKIPS:
+        raise ValueError(f"skip: at most {MAX_SKIPS} keys")
+    open_items = session.execute(_open_to(user).where(LabelRequest.key.not_in(list(skip)))
+                                 .with_only_columns(LabelRequest.id, LabelRequest.key)).all()
+    if not open_items:
+        return None
+    request = session.get(LabelRequest, min(open_items, key=lambda item: _rank(user, item.key)).id)
+    if leased(session, request.key, user) is None:
         try:
             with session.begin_nested():  # the same labeler's two tabs may race to lease one item
                 session.add(LabelLease(request_id=request.id, labeler_id=user.id))
@@ -104,11 +122,12 @@ def queued_frame_png(session: Session, key: str, camera: str, back: int, size: i
 
 
 def resampled_png(png: bytes, size: int) -> bytes:
-    """The PNG at `size` x `size` (Pillow's antialiased bicubic; unchanged if already that size)."""
-    with Image.open(io.BytesIO(png), formats=("PNG",)) as image:
-        if image.size == (size, size):
-            return png
-        buffer = io.BytesIO()
-        image.convert("RGB").resize((size, size), Image.Resampling.BICUBIC).save(
-            buffer, format="PNG", compress_level=PNG_COMPRESS_LEVEL)
-        return buffer.getvalue()
+    """The PNG at `size` x `size`: decoded, resized (OpenCV's area interpolation, even when it
+    is already that size) and encoded at zlib level 0, whose length depends on the size alone
+    (measured: 27,848 bytes at 96 x 96 for frames recorded at 32, 96 and 128)."""
+    image = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
+    resized = cv2.resize(image, (size, size), interpolation=cv2.INTER_AREA)
+    ok, encoded = cv2.imencode(".png", resized, [cv2.IMWRITE_PNG_COMPRESSION, 0])
+    if not ok:
+        raise ValueError(f"frame: OpenCV could not encode a {size} x {size} PNG")
+    return encoded.tobytes()

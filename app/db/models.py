@@ -11,6 +11,7 @@ behind their users' backs.
 
 from __future__ import annotations
 
+import secrets
 from datetime import datetime, timezone
 from typing import Any
 
@@ -221,6 +222,12 @@ LABEL_KINDS = ("collection", "evaluation")
 VOTE_ACTIONS = ("cast", "changed", "withdrawn")
 
 
+def new_label_key() -> str:
+    """A queue item's random key; a reopened item gets a new one, so its earlier voters cannot
+    tell it was contested."""
+    return secrets.token_urlsafe(18)
+
+
 class LabelRequest(Base):
     """An episode waiting for (or holding) its three votes. `key` names its frames in URLs
     shown to labelers, so those say nothing about the episode (not even its length);
@@ -232,7 +239,7 @@ class LabelRequest(Base):
 
     id: Mapped[int] = mapped_column(primary_key=True)
     episode_id: Mapped[int] = mapped_column(ForeignKey("episodes.id", ondelete="CASCADE"), unique=True)
-    key: Mapped[str] = mapped_column(String(32), unique=True)
+    key: Mapped[str] = mapped_column(String(32), unique=True, default=new_label_key)
     kind: Mapped[str] = mapped_column(String(16), default="collection")
     num_votes: Mapped[int] = mapped_column(Integer, default=0)
     round: Mapped[int] = mapped_column(Integer, default=1)

@@ -19,8 +19,8 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from app.db import audit
-from app.db.models import (VOTES_PER_EPISODE, Dataset, DatasetEpisode, Episode, LabelRequest, User, Vote,
-                           VoteEvent, utcnow)
+from app.db.models import (VOTES_PER_EPISODE, Dataset, DatasetEpisode, Episode, LabelLease, LabelRequest, User,
+                           Vote, VoteEvent, new_label_key, utcnow)
 
 
 class Refused(Exception):
@@ -122,25 +122,28 @@ def change_vote(session: Session, episode_id: int, user: User, success: bool) ->
     vote = _own_vote(session, episode_id, user)
     if vote is None:
         raise Refused("missing", f"episode {episode_id}: you have no vote on it; POST one first")
+    if vote.success == success:
+        return vote  # the same answer decided or not: a repeat must not tell which
     if locked is None:
         raise Refused("conflict", f"episode {episode_id}: decided; its votes can no longer change")
-    if vote.success != success:
-        vote.success, vote.updated_at = success, utcnow()
-        session.add(VoteEvent(episode_id=episode_id, labeler_id=user.id, actor_id=user.id,
-                              action="changed", success=success, round=locked[1]))
+    vote.success, vote.updated_at = success, utcnow()
+    session.add(VoteEvent(episode_id=episode_id, labeler_id=user.id, actor_id=user.id,
+                          action="changed", success=success, round=locked[1]))
     session.flush()
     return vote
 
 
 def reopen(session: Session, episode_id: int, admin: User, reason: str) -> Label:
-    """Withdraw the episode's votes (kept in the audit trail) and queue it for three new ones.
-    Refused while a majority-labelled dataset holds the episode: its rewards must not change."""
+    """Withdraw the episode's votes (kept in the audit trail) and queue it for three new ones,
+    under a new key with no leases: a new round that its earlier voters cannot tell from any
+    other item. Refused while a majority-labelled dataset holds the episode: its rewards must
+    not change."""
     request = session.scalar(select(LabelRequest).where(LabelRequest.episode_id == episode_id))
     if request is None:
         raise Refused("missing", f"episode {episode_id}: not in the labeling queue")
     round_ = session.execute(
         update(LabelRequest).where(LabelRequest.id == request.id)
-        .values(num_votes=0, round=LabelRequest.round + 1, decided_at=None, updated_at=utcnow())
+        .values(num_votes=0, round=LabelRequest.round + 1, decided_at=None, updated_at=utcnow(), key=new_label_key())
         .returning(LabelRequest.round).execution_options(synchronize_session=False)).scalar_one()
     users = session.execute(
         select(Dataset.name, Dataset.version).join(DatasetEpisode, DatasetEpisode.dataset_id == Dataset.id)
@@ -152,6 +155,7 @@ def reopen(session: Session, episode_id: int, admin: User, reason: str) -> Label
     session.add_all(VoteEvent(episode_id=episode_id, labeler_id=v.labeler_id, actor_id=admin.id, action="withdrawn",
                               success=v.success, round=round_ - 1, reason=reason) for v in votes)
     session.execute(delete(Vote).where(Vote.episode_id == episode_id))
+    session.execute(delete(LabelLease).where(LabelLease.request_id == request.id))
     audit.record(session, admin, "label_reopened", f"episode {episode_id}", reason=reason, round=round_)
     return Label(episode_id, 0, 0, round_)
 

@@ -1,6 +1,7 @@
-"""Blinded A/B evaluation: episode i of job J runs the policy `assignment[i]` (a seeded
-shuffle of equal shares of the named checkpoints, so every policy gets as many rollouts, to
-within one, and a job claimed again makes the same choices) in ShirtGraspEnv on scene seed `base_seed + i`, under the simulator config of that
+"""Blinded A/B evaluation: episode i of job J runs the policy `assignment[i]` (a random
+shuffle of equal shares of the named checkpoints, stored in the job's params, so every policy
+gets as many rollouts, to within one, and a job claimed again makes the same choices) in
+ShirtGraspEnv on scene seed `base_seed + i` (random too), under the simulator config of that
 policy's own training data (camera size above all). Each rollout goes through the one
 episode loop under the `evaluation` protocol, is stored as an episode of the user
 "evaluator" and queued for labeling with kind "evaluation"; which policy ran lives only in
@@ -51,7 +52,8 @@ def run_evaluation(sessions: sessionmaker[Session], job_id: int, params: dict,
     job is no longer being run. With `wait` (the job's own worker) return once every rollout
     is stored, taking over those whose claim went stale; without (a helper), once none is free."""
     ids, episodes = [int(i) for i in params["checkpoint_ids"]], int(params["episodes"])
-    picks = assignment(int(params["seed"]), len(ids), episodes)
+    # the stored assignment; jobs queued before it was stored derive it from their seed
+    picks = params.get("assignment") or assignment(int(params["seed"]), len(ids), episodes)
     with sessions() as session:
         checkpoints = {i: session.get(Checkpoint, i) for i in ids}
         configs = {i: sim_config_of(session, c) for i, c in checkpoints.items()}

@@ -13,6 +13,7 @@ from sqlalchemy.orm import Session
 from app.db.jobs import create_job
 from app.db.models import Checkpoint, Episode, Job
 from app.db.queries import get_dataset
+from app.services.evaluation import assignment
 from app.services.training import check_trainable, train_config
 from vbt_core.learn.algorithms import ALGORITHMS
 from vbt_core.study.plan import SCALES
@@ -34,9 +35,11 @@ def evaluate_params(session: Session, values: dict[str, Any]) -> dict:
     found = set(session.scalars(select(Checkpoint.id).where(Checkpoint.id.in_(ids))))
     missing = [i for i in ids if i not in found]
     if missing:
-        raise ValueError(f"checkpoint_ids: no checkpoints {missing}")
-    # Fresh scenes, never the training seeds; only a study (services.reproduce) names its own.
-    return {"seed": secrets.randbits(31), "base_seed": secrets.randbits(31), **values, "checkpoint_ids": ids}
+        raise LookupError(f"checkpoint_ids: no checkpoints {missing}")
+    # Fresh random scenes, and a random assignment stored whole: nothing a labeler could derive
+    # which policy played a rollout from (a seed given in `values` fixes it, for tests).
+    values = {"seed": secrets.randbits(31), "base_seed": secrets.randbits(31), **values, "checkpoint_ids": ids}
+    return {**values, "assignment": assignment(values["seed"], len(ids), values["episodes"]).tolist()}
 
 
 def reproduce_params(session: Session, values: dict[str, Any]) -> dict:
@@ -52,12 +55,12 @@ def analyze_params(session: Session, values: dict[str, Any]) -> dict:
     is complete and holds the step; the seed drawn if not given."""
     checkpoint = session.get(Checkpoint, values["checkpoint_id"])
     if checkpoint is None:
-        raise ValueError(f"checkpoint_id: no checkpoint {values['checkpoint_id']}")
+        raise LookupError(f"checkpoint_id: no checkpoint {values['checkpoint_id']}")
     if not ALGORITHMS[checkpoint.algo].learns_q:
         raise ValueError(f"checkpoint_id: {checkpoint.id} was trained with {checkpoint.algo}, which learns no Q")
     episode = session.get(Episode, values["episode_id"])
     if episode is None or episode.status != "complete":
-        raise ValueError(f"episode_id: no complete episode {values['episode_id']}")
+        raise LookupError(f"episode_id: no complete episode {values['episode_id']}")
     if not 0 <= values["step"] < episode.num_steps:
         raise ValueError(f"step: expected 0..{episode.num_steps - 1} (a step of episode {episode.id}), got {values['step']}")
     return {"analysis": "branch", "seed": secrets.randbits(31), **values}

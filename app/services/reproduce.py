@@ -1,7 +1,7 @@
 """`vbt reproduce`: the paper's study run against the store, stage by stage, resumable.
 
     collect   scripted episodes of each protocol until its usable steps cover every dataset
-              (episodes already stored for the same scene seeds are reused)
+              (on random scene seeds; scripted episodes already stored are reused)
     datasets  Success, Coverage+Success, Play+Success, VBT: equal train steps (vbt_core.study.plan)
     train     the paper's grid, `scale.seeds` seeds a model (a run resumes from its checkpoint)
     evaluate  one blinded A/B job over every checkpoint, its rollouts shared by worker processes
@@ -29,18 +29,18 @@ from pathlib import Path
 
 import numpy as np
 from scipy.stats import ks_2samp, wasserstein_distance
-from sqlalchemy import func, select
+from sqlalchemy import select
 
 from app.db import rollouts
 from app.db.datasets import create_dataset, usable_summaries
 from app.db.evaluations import evaluation_results
 from app.db.jobs import claim, finish, touch, worker_tag
 from app.db.migrate import open_store
-from app.db.models import Checkpoint, Dataset, Episode, Job, User
+from app.db.models import Checkpoint, Dataset, Job
 from app.db.queries import get_dataset
 from app.services.analysis import (check_not_trained_on, episode_values, episodes_values, key_step_episodes,
                                    model_of, split_episode_q_values, split_q_values)
-from app.services.collection import SCRIPTED_OPERATOR, collect_scripted
+from app.services.collection import SCRIPTED_OPERATOR, collect_scripted, random_seeds
 from app.services.evaluation import run_evaluation
 from app.services.jobs import submit_job
 from app.services.training import train_config, train_on_dataset
@@ -58,7 +58,6 @@ from vbt_core.study.report import write_report
 
 STAGES = ("collect", "datasets", "train", "evaluate", "analyse", "report")
 LABEL_SOURCE = "simulator"  # no labelers in the loop: the simulator's ground truth
-EVAL_BASE_SEED = 1_000_000  # evaluation scenes, far from the collection seeds 0, 1, ...
 HISTOGRAM_MODELS = ("coverage-success/iql", "vbt/iql", "coverage-success/awac", "vbt/awac")
 STEPS_PER_EPISODE_GUESS = 40
 ProgressCallback = Callable[[str, float, str], None]  # (stage, share of it done, message)
@@ -189,8 +188,10 @@ class Study:
         per_checkpoint = math.ceil(self.scale.rollouts / self.scale.seeds)
         if "evaluation_job" not in self.state:
             with self.sessions.begin() as session:
-                job = submit_job(session, "evaluate", {"checkpoint_ids": ids, "episodes": per_checkpoint * len(ids),
-                                                       "seed": self.seed, "base_seed": EVAL_BASE_SEED})
+                # scenes and assignment drawn at random and stored in the job, as for any A/B job:
+                # from the study's seed (public, 0 by default) a labeler could derive which
+                # policy played a rollout
+                job = submit_job(session, "evaluate", {"checkpoint_ids": ids, "episodes": per_checkpoint * len(ids)})
                 self.state["evaluation_job"] = job.id
             self._save_state()
         run_evaluation_job(self.sessions, self.database_url, self.state["evaluation_job"], self.workers,
@@ -336,8 +337,9 @@ def usable_steps(sessions, protocol: str) -> tuple[int, int]:
 
 
 def collect_until(database_url: str, protocol: str, steps: int, image_size: int) -> None:
-    """Record scripted `protocol` episodes on the next unused scene seeds until the usable
-    ones hold `steps` steps (5% over, so that the whole-episode draw can meet its budget)."""
+    """Record scripted `protocol` episodes on random scene seeds (collection.py says why) until
+    the usable ones hold `steps` steps (5% over, so that the whole-episode draw can meet its
+    budget)."""
     sessions = open_store(database_url)
     env = ShirtGraspEnv(SimConfig(image_height=image_size, image_width=image_size))
     target = math.ceil(steps * 1.05)
@@ -346,13 +348,9 @@ def collect_until(database_url: str, protocol: str, steps: int, image_size: int)
             have, episodes = usable_steps(sessions, protocol)
             if have >= target:
                 return
-            with sessions() as session:
-                last = session.scalar(select(func.max(Episode.seed)).join(User, User.id == Episode.operator_id)
-                                      .where(Episode.protocol == protocol, User.name == SCRIPTED_OPERATOR))
             per_episode = have / episodes if episodes else STEPS_PER_EPISODE_GUESS
-            first = 0 if last is None else last + 1
             more = max(1, math.ceil((target - have) / per_episode))
-            for _ in collect_scripted(sessions, env, protocol, range(first, first + more)):
+            for _ in collect_scripted(sessions, env, protocol, random_seeds(more)):
                 pass
     finally:
         env.close()

@@ -39,17 +39,39 @@ HELP = "\n".join([
     "what the protocol wants next; Discard keeps the episode, marked discarded."])
 
 
+class TokenRevoked(Exception):
+    """The tab's token stopped working in the middle of an action."""
+
+
+def walk_to(session: TeleopSession, goal: np.ndarray, step_size: Callable[[], float],
+            show: Callable[[View], None], authorised: Callable[[], bool]) -> View:
+    """Step toward `goal` in clipped steps until there (or the episode ends), showing each
+    view. The token is checked before every step, not once per walk: a revoked one stops the
+    walk at its next step (TokenRevoked)."""
+    view = session.view()
+    for _ in range(session.env.config.max_steps):
+        offset = goal - session.env.target
+        if np.abs(offset).max() < 0.003 or session.env.done:
+            break
+        if not authorised():
+            raise TokenRevoked
+        step = step_size()
+        view = session.act(*np.clip(offset, -step, step))
+        show(view)
+    return view
+
+
 class Cockpit:
     """One browser tab: a login form, then its own simulator, guide and controls."""
 
     def __init__(self, client: viser.ClientHandle, make_session: Callable[[User], TeleopSession],
                  authenticate: Callable[[str], User | None], list_resumable: Callable[[User], list[int]],
-                 tabs_of: Callable[[int], int] = lambda user_id: 0):
+                 claim_tab: Callable[["Cockpit", User], bool]):
         self.client = client
         self._make_session = make_session
         self._authenticate = authenticate
         self._list_resumable = list_resumable
-        self._tabs_of = tabs_of  # how many other tabs a user is logged in on
+        self._claim_tab = claim_tab  # True (and self.user set) if the user may log in on one more tab
         self.session: TeleopSession | None = None
         self.user: User | None = None
         self._values_plot = None
@@ -75,12 +97,12 @@ class Cockpit:
             why = "Unknown token." if user is None else f"Role {user.role!r} cannot operate the robot."
             self._login_md.content = f"## VBT cockpit\n**{why}** Paste an operator token."
             return
-        cap = get_settings().cockpit_tabs_per_user
-        if self._tabs_of(user.id) >= cap:
+        if not self._claim_tab(self, user):
+            cap = get_settings().cockpit_tabs_per_user
             self._login_md.content = (f"## VBT cockpit\n**You have {cap} cockpit tab(s) open already** (each runs "
                                       "a simulator; VBT_COCKPIT_TABS_PER_USER). Close one, then log in here.")
             return
-        self.user, self._token_text = user, self._token.value.strip()
+        self._token_text = self._token.value.strip()
         for handle in (self._login_md, self._token, self._login):
             handle.remove()
         self.session = self._thread.submit(self._make_session, user).result()
@@ -138,18 +160,12 @@ class Cockpit:
         self._run(lambda s: s.act(*delta))
 
     def _goto(self, goal: np.ndarray) -> None:
-        """Step toward the gizmo in clipped steps until there (or the episode ends)."""
-        def walk(session: TeleopSession) -> View:
-            view = session.view()
-            for _ in range(session.env.config.max_steps):
-                offset = goal - session.env.target
-                if np.abs(offset).max() < 0.003 or session.env.done:
-                    break
-                step = float(self.step_size.value)
-                view = session.act(*np.clip(offset, -step, step))
-                self._show(view)
-            return view
-        self._run(walk)
+        """Walk the arm to the gizmo (walk_to)."""
+        self._run(lambda session: walk_to(session, goal, lambda: float(self.step_size.value), self._show,
+                                          self._logged_in))
+
+    def _logged_in(self) -> bool:
+        return self._authenticate(self._token_text) is not None
 
     def _resume(self) -> None:
         if self.resume_pick.value != "-":
@@ -182,10 +198,13 @@ class Cockpit:
         try:
             if self.session is None:
                 return
-            if self._authenticate(self._token_text) is None:
+            if not self._logged_in():
                 self._end_revoked()
             else:
-                self._apply(action)
+                try:
+                    self._apply(action)
+                except TokenRevoked:
+                    self._end_revoked()
         finally:
             with self._pending_lock:
                 self._pending -= 1
@@ -194,6 +213,7 @@ class Cockpit:
         episode = self.session.recorder.episode_id if self.session.recording else None
         self.session.close()  # a recording episode is kept as incomplete, as when a tab closes
         self.session = None
+        self.user = None  # the tab no longer counts toward the user's cap
         kept = f" Episode {episode} is kept as incomplete." if episode is not None else ""
         self.status_md.content = f"**Your token no longer works (revoked or rotated): this tab is closed.**{kept} " \
                                  "Reload the page and log in with a new token."
@@ -204,6 +224,8 @@ class Cockpit:
         silently in viser's callback thread."""
         try:
             view = action(self.session)
+        except TokenRevoked:
+            raise
         except (RuntimeError, ValueError) as error:
             view = self.session.view()
             view.message = f"**{error}**"
@@ -290,11 +312,12 @@ class CockpitServer:
         self.server.initial_camera.position = CAMERA_POSITION
         self.server.initial_camera.look_at = CAMERA_LOOK_AT
         self._cockpits: dict[int, Cockpit] = {}
+        self._tabs_lock = threading.Lock()
 
         @self.server.on_client_connect
         def _(client: viser.ClientHandle) -> None:
             self._cockpits[client.client_id] = Cockpit(client, make_session, authenticate, list_resumable,
-                                                       self.tabs_of)
+                                                       self.claim_tab)
 
         @self.server.on_client_disconnect
         def _(client: viser.ClientHandle) -> None:
@@ -302,9 +325,17 @@ class CockpitServer:
             if cockpit is not None:
                 cockpit.close()
 
-    def tabs_of(self, user_id: int) -> int:
-        """How many tabs `user_id` is logged in on."""
-        return sum(c.session is not None and c.user.id == user_id for c in list(self._cockpits.values()))
+    def claim_tab(self, cockpit: Cockpit, user: User) -> bool:
+        """Log `user` in on `cockpit` if they are on fewer than VBT_COCKPIT_TABS_PER_USER other
+        tabs. Counted and claimed under one lock, before the tab's simulator exists, so tabs
+        logging in at the same moment cannot all pass the cap."""
+        with self._tabs_lock:
+            others = sum(c is not cockpit and c.user is not None and c.user.id == user.id
+                         for c in list(self._cockpits.values()))
+            if others >= get_settings().cockpit_tabs_per_user:
+                return False
+            cockpit.user = user
+            return True
 
     def recording_episodes(self) -> list[int]:
         """The episodes this server's tabs are recording now (their heartbeat)."""

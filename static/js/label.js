@@ -5,6 +5,7 @@ import { $, api, image, login, setImage } from "./api.js";
 
 let current = null; // {key, final, recent}: the key is all the API says of an episode
 let skipped = [];
+const MAX_SKIPS = 50; // app/db/label_queue.py: the queue lets no one look past more of their order
 let busy = false;
 let lastVote = null; // {key, success}: C turns it around while the episode is undecided
 
@@ -81,7 +82,13 @@ const changeVote = () => act(async () => {
   }
 });
 
-const skip = () => act(async () => { if (current) skipped.push(current.key); });
+const skip = () => act(async () => {
+  if (!current) return;
+  if (skipped.length >= MAX_SKIPS) {
+    throw new Error(`You have skipped ${MAX_SKIPS}, the most one sitting may: vote on this one, or R brings the skipped back.`);
+  }
+  skipped.push(current.key);
+});
 const review = () => act(async () => { skipped = []; });
 
 async function showRecent() {

@@ -26,14 +26,16 @@ def pages(browser):
             page.close()
 
 
-def open_cockpit(new_page, live_server, token):
+def open_cockpit(new_page, live_server, token, log_in=True):
+    """A cockpit page with `token` typed in, and Log in pressed unless `log_in` is False."""
     page = new_page()
     page.goto(live_server.cockpit)
     token_box = page.locator("xpath=//*[normalize-space(text())='Token']/following::input[1]")
     token_box.wait_for()
     token_box.fill(token)
     page.wait_for_timeout(300)
-    page.get_by_role("button", name="Log in").click()
+    if log_in:
+        page.get_by_role("button", name="Log in").click()
     return page
 
 
@@ -275,12 +277,17 @@ def test_serve_sweeps_a_dead_writers_episode_while_its_tabs_keep_theirs(pages, q
 
 
 def test_one_user_opens_at_most_the_tab_cap(pages, live_server):
+    """Three tabs press Log in at once (each tab's simulator takes a while to start): two get in."""
     token = live_server.add_user("op-tabs", "operator")
-    first, second = (open_cockpit(pages, live_server, token) for _ in range(2))
+    tabs = [open_cockpit(pages, live_server, token, log_in=False) for _ in range(3)]
+    for page in tabs:
+        page.get_by_role("button", name="Log in").click()
+    refused = wait_for(lambda: [p for p in tabs if p.get_by_text("You have 2 cockpit tab(s) open already").count()])
+    assert len(refused) == 1
+    third = refused[0]
+    first, second = (p for p in tabs if p is not third)
     for page in (first, second):
         page.get_by_text("Logged in as").wait_for()
-    third = open_cockpit(pages, live_server, token)
-    third.get_by_text("You have 2 cockpit tab(s) open already").wait_for()
     first.close()
     third.wait_for_timeout(1000)  # the server hears the tab close
     third.get_by_role("button", name="Log in").click()

@@ -4,7 +4,7 @@ never serves it meanwhile, and `vbt trash empty` deletes it."""
 
 
 def test_researcher_trashes_restores_and_empties(browser, live_server):
-    assert live_server.vbt("collect", "--protocol", "success", "--episodes", "2", "--image-size", "32").returncode == 0
+    assert live_server.vbt("collect", "--protocol", "success", "--episodes", "2", "--seed", "0", "--image-size", "32").returncode == 0
     researcher = live_server.add_user("curator", "researcher")
     labeler = live_server.add_user("cur-lab", "labeler")
     episodes = live_server.request("GET", "/api/episodes", researcher)[1]

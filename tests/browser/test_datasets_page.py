@@ -4,7 +4,7 @@ open in the episode browser; the API behind it refuses bad requests and changes 
 
 
 def test_researcher_previews_and_builds_a_dataset(browser, live_server):
-    assert live_server.vbt("collect", "--protocol", "vbt", "--episodes", "3", "--image-size", "32").returncode == 0
+    assert live_server.vbt("collect", "--protocol", "vbt", "--episodes", "3", "--seed", "0", "--image-size", "32").returncode == 0
     token = live_server.add_user("dora", "researcher")
     usable = sum(e["num_steps"] for e in live_server.request("GET", "/api/episodes?protocol=vbt", token)[1]
                  if e["success"])

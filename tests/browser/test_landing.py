@@ -2,7 +2,7 @@
 
 
 def test_lab_lead_logs_in_adds_users_and_sees_episodes(browser, live_server):
-    result = live_server.vbt("collect", "--protocol", "vbt", "--episodes", "2", "--image-size", "32")
+    result = live_server.vbt("collect", "--protocol", "vbt", "--episodes", "2", "--seed", "0", "--image-size", "32")
     assert result.returncode == 0, result.stderr
     page = browser.new_page()
     page.goto(live_server.api + "/")

@@ -115,11 +115,12 @@ def plan_dataset(episodes: Iterable[EpisodeSummary], mix: dict[str, float], step
     steps_by_protocol: dict[str, int] = {}
     for protocol in sorted(mix):
         budget = round(mix[protocol] * steps)
-        available = sum(e.num_steps for e in pool.get(protocol, []))
-        if available < budget:
-            raise ValueError(f"mix: {protocol}={mix[protocol]:g} needs {budget} steps, but only "
+        component = pool.get(protocol, [])
+        available = sum(e.num_steps for e in component)
+        if not component or available < budget:  # a share too small for one step still takes an episode
+            raise ValueError(f"mix: {protocol}={mix[protocol]:g} needs {max(budget, 1)} steps, but only "
                              f"the usable {protocol} episodes hold {available}")
-        chosen = select_steps(pool[protocol], budget, rng)
+        chosen = select_steps(component, budget, rng)
         component_train, component_heldout = split_heldout(chosen, holdout, rng)
         train += component_train
         heldout += component_heldout

@@ -53,13 +53,14 @@ def create(body: DatasetCreate, session: SessionDep, _: ResearcherUser):
 
 
 @router.get("/{name}", response_model=DatasetDetail)
-def dataset(name: str, session: SessionDep, _: ResearcherUser,
+def dataset(name: str, session: SessionDep, _: ResearcherUser, page: PageDep, response: Response,
             version: int | None = Query(None, ge=1, le=MAX_ID, description="default: the latest")):
+    """One version, with a page of its episodes (X-Total-Count: all of them)."""
     try:
         found = get_dataset(session, name, version)
     except LookupError as error:
         raise _not_found(error) from None
-    return {**DatasetOut.model_validate(found).model_dump(), "episodes": dataset_members(session, found)}
+    return {**DatasetOut.model_validate(found).model_dump(), "episodes": page.of(response, dataset_members(session, found))}
 
 
 @router.get("/{name}/export", response_class=FileResponse,

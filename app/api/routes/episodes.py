@@ -7,7 +7,7 @@ from typing import Literal
 
 from fastapi import APIRouter, HTTPException, Path, Query, Response, status
 
-from app.api.deps import MAX_ID, CurrentUser, DbId, PageDep, ResearcherUser, SessionDep
+from app.api.deps import MAX_ID, READERS, CurrentUser, DbId, PageDep, ResearcherUser, SessionDep
 from app.api.schemas import EpisodeDetail, EpisodeLabel, EpisodeOut, EpisodeStatus, TrashIn
 from app.db import trash, votes
 from app.db.models import CAMERAS, PROTOCOLS, Episode
@@ -15,7 +15,6 @@ from app.db.queries import (EpisodeFilter, count_episodes, episode_steps, frame_
                             list_episodes)
 
 router = APIRouter(prefix="/episodes", tags=["episodes"])
-READERS = ("researcher", "admin")
 
 
 def _visible(user, episode: Episode) -> bool:

@@ -25,9 +25,13 @@ def _unprocessable(message: str) -> HTTPException:
 
 @router.post("", response_model=JobOut, status_code=status.HTTP_201_CREATED)
 def create(body: JobIn, session: SessionDep, user: ResearcherUser):
+    """Queue a job: 404 when what it names (dataset, checkpoints, episode) is not stored, 422
+    when its values cannot go together."""
     try:
         job = submit_job(session, body.kind, body.model_dump(exclude={"kind"}, exclude_none=True), user.id)
-    except (LookupError, ValueError) as error:
+    except LookupError as error:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, str(error).strip("'\"")) from None
+    except ValueError as error:
         raise _unprocessable(str(error)) from None
     session.commit()
     return job

@@ -9,7 +9,7 @@ from typing import Annotated, Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Path, Query, Response, status
 
-from app.api.deps import (AdminUser, CurrentUser, DbId, LabelKey, PageDep, QueryLabelKey, ResearcherUser,
+from app.api.deps import (READERS, AdminUser, CurrentUser, DbId, LabelKey, PageDep, QueryLabelKey, ResearcherUser,
                           SessionDep)
 from app.api.schemas import (Disagreement, EpisodeLabel, FrameImages, LabelItem, LabelNext, LabelStats, ReopenIn,
                              Tally, VoteIn, VoteOut)
@@ -33,7 +33,6 @@ VoterUser = Annotated[User, Depends(voter)]
 REFUSAL_STATUS = {"missing": status.HTTP_404_NOT_FOUND, "conflict": status.HTTP_409_CONFLICT}
 NOT_OPEN = ("label item: not open to you (ask /api/labels/next; an item can be voted on once, "
             "changed until decided, and only once the queue has served it to you)")
-READERS = ("researcher", "admin")
 
 
 @contextmanager
@@ -51,9 +50,10 @@ def _images(key: str, back: int) -> FrameImages:
 
 @router.get("/labels/next", response_model=LabelNext)
 def next_episode(session: SessionDep, user: VoterUser,
-                 skip: list[QueryLabelKey] = Query(default=[], max_length=1000,
+                 skip: list[QueryLabelKey] = Query(default=[], max_length=label_queue.MAX_SKIPS,
                                                    description="item keys skipped in this sitting")) -> LabelNext:
-    """One random item the caller may still vote on (final frames only), their own tally."""
+    """The next item in the caller's own order that they may still vote on (final frames
+    only), their own tally."""
     label_queue.refresh_queue(session)
     request = label_queue.next_request(session, user, skip)
     session.commit()  # the lease

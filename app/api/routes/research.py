@@ -6,9 +6,9 @@ from __future__ import annotations
 
 from typing import Literal
 
-from fastapi import APIRouter, HTTPException, Query, status
+from fastapi import APIRouter, HTTPException, Query, Response, status
 
-from app.api.deps import MAX_ID, ResearcherUser, SessionDep
+from app.api.deps import MAX_ID, PageDep, ResearcherUser, SessionDep
 from app.api.schemas import Coverage, ResearchEpisode, Split
 from app.db.models import PROTOCOLS
 from app.db.queries import dataset_split_episodes, get_dataset
@@ -18,13 +18,14 @@ router = APIRouter(prefix="/research", tags=["research"])
 
 
 @router.get("/datasets/{name}/episodes", response_model=list[ResearchEpisode])
-def dataset_episodes(name: str, session: SessionDep, _: ResearcherUser,
+def dataset_episodes(name: str, session: SessionDep, _: ResearcherUser, page: PageDep, response: Response,
                      version: int | None = Query(None, ge=1, le=MAX_ID), split: Split | None = Query(None)):
+    """A page of the dataset's episodes (of one split), by id."""
     try:
         dataset = get_dataset(session, name, version)
     except LookupError as error:
         raise HTTPException(status.HTTP_404_NOT_FOUND, str(error).strip("'\"")) from None
-    return dataset_split_episodes(session, dataset.id, split)
+    return page.of(response, dataset_split_episodes(session, dataset.id, split))
 
 
 @router.get("/coverage", response_model=Coverage)

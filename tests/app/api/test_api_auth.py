@@ -1,7 +1,11 @@
-"""Tokens and roles against a real `vbt serve`: open health, 401 without a token, 403 for
-the wrong role, users created by the admin (API) and from the shell (CLI)."""
+"""Tokens and roles against a real `vbt serve`: health that tells only readers more, bodies
+bounded before auth, 401 without a token, 403 for the wrong role, users created by the admin
+(API) and from the shell (CLI)."""
 
+import http.client
+import socket
 import stat
+import urllib.parse
 
 import numpy as np
 
@@ -10,11 +14,6 @@ from app.db.recorder import EpisodeRecorder
 from tests.conftest import TEST_STORE
 from vbt_core.contract import Action
 from vbt_core.protocols.runner import StepRecord
-
-
-def test_health_is_open(live_server):
-    status, body = live_server.request("GET", "/api/health")
-    assert status == 200 and (body["status"], body["database"], body["queued"]) == ("ok", TEST_STORE, 0)
 
 
 def test_first_start_wrote_the_admin_token_privately_until_its_first_use(live_server):
@@ -26,6 +25,62 @@ def test_first_start_wrote_the_admin_token_privately_until_its_first_use(live_se
     status, me = live_server.request("GET", "/api/users/me", live_server.admin_token)
     assert status == 200 and me["name"] == "admin" and me["role"] == "admin"
     assert not path.exists(), "the token's first use removes the file: it lives only where the admin keeps it"
+
+
+def test_health_is_open_and_tells_only_readers_more(live_server):
+    assert live_server.request("GET", "/api/health") == (200, {"status": "ok"})
+    labeler = live_server.add_user("lab-health", "labeler")
+    assert live_server.request("GET", "/api/health", labeler) == (200, {"status": "ok"}), "no job ids for labelers"
+    status, body = live_server.request("GET", "/api/health", live_server.add_user("res-health", "researcher"))
+    assert status == 200 and (body["status"], body["database"], body["queued"]) == ("ok", TEST_STORE, 0)
+    assert body["workers"] == [] and body["unserved"] == []
+
+
+def _resident_mb(pid: int) -> float:
+    with open(f"/proc/{pid}/status") as status:
+        return next(int(line.split()[1]) for line in status if line.startswith("VmRSS")) / 1024
+
+
+def _post_unauthenticated(live_server, send) -> tuple[int, bytes]:
+    """(status, body) of a POST with no token whose headers and body `send` writes."""
+    url = urllib.parse.urlsplit(live_server.api)
+    connection = http.client.HTTPConnection(url.hostname, url.port, timeout=30)
+    connection.putrequest("POST", "/api/labels/abc/vote")
+    try:
+        send(connection)
+    except (BrokenPipeError, ConnectionResetError, socket.timeout):
+        pass  # the server answered and closed before the body was through
+    response = connection.getresponse()
+    answer = response.status, response.read()
+    connection.close()
+    return answer
+
+
+def test_oversized_bodies_are_refused_before_they_are_read(live_server):
+    """413, not 401, and the server holds none of it: a 150 MB Content-Length with 1 MB sent,
+    and a chunked body with no length past the 1 MiB default."""
+    before = _resident_mb(live_server.process.pid)
+
+    def declared(connection):
+        connection.putheader("Content-Type", "application/json")
+        connection.putheader("Content-Length", str(150_000_000))
+        connection.endheaders()
+        connection.send(b" " * 1_000_000)
+
+    def chunked(connection):
+        connection.putheader("Content-Type", "application/json")
+        connection.putheader("Transfer-Encoding", "chunked")
+        connection.endheaders()
+        chunk = b" " * 65536
+        for _ in range(48):  # 3 MiB
+            connection.send(b"%x\r\n%s\r\n" % (len(chunk), chunk))
+        connection.send(b"0\r\n\r\n")
+
+    for send in (declared, chunked):
+        status, body = _post_unauthenticated(live_server, send)
+        assert status == 413 and b"VBT_MAX_BODY_BYTES" in body, (send.__name__, status, body)
+    assert _resident_mb(live_server.process.pid) - before < 30
+    assert live_server.request("POST", "/api/labels/abc/vote", None, {"success": True})[0] == 401, "small bodies pass"
 
 
 def test_requests_without_or_with_a_bad_token_are_refused(live_server):
@@ -76,7 +131,7 @@ def record_for(live_server, operator: str) -> int:
 
 
 def test_operators_see_their_own_episodes_only(live_server):
-    result = live_server.vbt("collect", "--protocol", "success", "--episodes", "1", "--image-size", "32")
+    result = live_server.vbt("collect", "--protocol", "success", "--episodes", "1", "--seed", "0", "--image-size", "32")
     assert result.returncode == 0, result.stderr
     operator = live_server.add_user("op-b", "operator")
     assert live_server.request("GET", "/api/episodes", operator)[1] == []
@@ -88,6 +143,8 @@ def test_operators_see_their_own_episodes_only(live_server):
     status, episodes = live_server.request("GET", "/api/episodes", live_server.admin_token)
     assert status == 200 and [e["operator"] for e in episodes] == ["scripted", "op-b", "op-c"]
     assert live_server.request("GET", f"/api/episodes/{episodes[0]['id']}", operator)[0] == 404
+    assert live_server.request("GET", "/api/episodes?operator=op-c", operator)[1] == [], "no one else's by name"
+    assert live_server.request("GET", "/api/episodes?operator=op-b", operator)[1] == seen
 
 
 def test_by_default_only_labelers_vote(live_server):

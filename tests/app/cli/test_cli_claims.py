@@ -38,7 +38,7 @@ def test_users_add_prints_a_token_that_is_stored_only_as_its_hash(db_url, capsys
     assert token not in dump and token not in listing
 
 
-def test_collect_seed_names_the_scenes_and_episodes_status_filters(db_url, capsys):
+def test_collect_seed_names_the_scenes_else_they_are_random_and_episodes_status_filters(db_url, capsys):
     code, out = run(capsys, "collect", "--protocol", "success", "--episodes", "2", "--seed", "40",
                     "--image-size", "16")
     assert code == 0 and "stored 2 success episodes" in out
@@ -54,6 +54,11 @@ def test_collect_seed_names_the_scenes_and_episodes_status_filters(db_url, capsy
     assert [(e["seed"], e["status"]) for e in json.loads(out)] == [(7, "incomplete")]
     _, out = run(capsys, "episodes", "--status", "complete", "--json")
     assert sorted(e["seed"] for e in json.loads(out)) == [8, 40, 41]
+    run(capsys, "collect", "--protocol", "success", "--episodes", "2", "--image-size", "16")
+    _, out = run(capsys, "episodes", "--status", "complete", "--json")
+    drawn = sorted(e["seed"] for e in json.loads(out))[3:]
+    assert len(set(drawn)) == 2 and all(1000 <= seed < 2**31 for seed in drawn), \
+        f"without --seed, random scenes (0, 1, ... would tell a labeler the scripted operator made them): {drawn}"
 
 
 def test_the_systems_accounts_are_marked_and_their_names_reserved(db_url, capsys):

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import io
 import itertools
+import urllib.request
 
 import numpy as np
 from PIL import Image
@@ -25,10 +26,10 @@ def frame_value(seed: int, index: int) -> int:
     return (seed * 7 + index) % 256
 
 
-def obs(seed: int, index: int) -> dict:
+def obs(seed: int, index: int, size: int = SIZE) -> dict:
     value = frame_value(seed, index)
-    return {"wrist": np.full((SIZE, SIZE, 3), value, np.uint8),
-            "overhead": np.full((SIZE, SIZE, 3), 255 - value, np.uint8),
+    return {"wrist": np.full((size, size, 3), value, np.uint8),
+            "overhead": np.full((size, size, 3), 255 - value, np.uint8),
             "ee_pos": np.zeros(3, np.float32), "gripper_closed": 0}
 
 
@@ -36,16 +37,27 @@ def png_value(png: bytes) -> int:
     return int(np.asarray(Image.open(io.BytesIO(png)))[0, 0, 0])
 
 
+def png_size(png: bytes) -> tuple[int, int]:
+    return Image.open(io.BytesIO(png)).size
+
+
+def get_png(live_server, token: str, url: str) -> bytes:
+    request = urllib.request.Request(live_server.api + url, headers={"Authorization": f"Bearer {token}"})
+    with urllib.request.urlopen(request, timeout=30) as response:
+        assert response.headers["Content-Type"] == "image/png"
+        return response.read()
+
+
 def record(sessions, success: bool = True, protocol: str = "vbt", operator: str = "scripted",
-           num_steps: int = 6) -> tuple[int, int]:
-    """A complete episode; returns (episode id, seed)."""
+           num_steps: int = 6, size: int = SIZE) -> tuple[int, int]:
+    """A complete episode with `size` x `size` frames; returns (episode id, seed)."""
     seed = next(_seeds)
     recorder = EpisodeRecorder(sessions, operator)
-    episode_id = recorder.start(protocol, seed, {"image_height": SIZE, "image_width": SIZE}, obs(seed, 0))
+    episode_id = recorder.start(protocol, seed, {"image_height": size, "image_width": size}, obs(seed, 0, size))
     for i in range(num_steps):
         last = i == num_steps - 1
         action = {"dx": 0.0, "dy": 0.0, "dz": 0.01, "gripper": 1, "terminate": int(last)}
-        recorder.record(StepRecord(i, action, obs(seed, i + 1), -0.01 + (1.0 if last and success else 0.0),
+        recorder.record(StepRecord(i, action, obs(seed, i + 1, size), -0.01 + (1.0 if last and success else 0.0),
                                    last, False, {}, "succeed", (), np.zeros(4)))
     recorder.finish("complete", success=success, lift_fraction=0.9 if success else 0.1, conforms=True)
     return episode_id, seed

@@ -4,15 +4,12 @@ blinding: labeler endpoints never say how an episode was made, which episode it 
 ground truth is; voters reach only the items the queue served them, and every refusal they meet
 is the same 404."""
 
-import io
 import itertools
 import json
 import re
-import urllib.request
 
 import pytest
-from label_helpers import frame_value, png_value
-from PIL import Image
+from label_helpers import frame_value, get_png, png_size, png_value
 
 from app.db.label_quality import fleiss_kappa
 from app.db.label_queue import RECENT_FRAMES
@@ -56,13 +53,6 @@ def label(live_server, people, episode_id):
     status, body = live_server.request("GET", f"/api/episodes/{episode_id}/label", people["res"])
     assert status == 200, body
     return body
-
-
-def get_png(live_server, token, url):
-    request = urllib.request.Request(live_server.api + url, headers={"Authorization": f"Bearer {token}"})
-    with urllib.request.urlopen(request, timeout=30) as response:
-        assert response.headers["Content-Type"] == "image/png"
-        return response.read()
 
 
 def test_majority_for_every_three_vote_pattern(live_server, store, people):
@@ -109,10 +99,13 @@ def test_change_only_before_decided_and_every_change_is_audited(live_server, sto
     assert vote(live_server, store, people["l1"], episode_id, True)[0] == 201
     status, body = vote(live_server, store, people["l1"], episode_id, False, "PUT")
     assert status == 200 and body["success"] is False
+    undecided_repeat = vote(live_server, store, people["l1"], episode_id, False, "PUT")
     assert vote(live_server, store, people["l2"], episode_id, False)[0] == 201
     assert vote(live_server, store, people["l3"], episode_id, True)[0] == 201
     assert label(live_server, people, episode_id)["success"] is False
     assert refused(vote(live_server, store, people["l1"], episode_id, True, "PUT")), "decided: final"
+    assert vote(live_server, store, people["l1"], episode_id, False, "PUT") == undecided_repeat, \
+        "a repeated vote answers the same whether or not the item is decided"
     assert refused(vote(live_server, store, people["l4"], episode_id, True)), "never a fourth vote"
     trail = store.rows("SELECT u.name, e.action, e.success FROM vote_events e JOIN users u ON u.id = e.labeler_id "
                        "WHERE e.episode_id = :e ORDER BY e.id", e=episode_id)
@@ -125,12 +118,18 @@ def test_admin_reopens_for_three_new_votes(live_server, store, people):
     for labeler in ("l1", "l2", "l3"):
         vote(live_server, store, people[labeler], episode_id, True)
     path = f"/api/episodes/{episode_id}/label/reopen"
+    old_key = store.key(episode_id)
     assert live_server.request("POST", path, people["res"], {"reason": "blurry"})[0] == 403
     status, body = live_server.request("POST", path, live_server.admin_token, {"reason": ""})
     assert status == 422 and body["errors"][0]["loc"][-1] == "reason"
     status, body = live_server.request("POST", path, live_server.admin_token, {"reason": "blurry frames"})
     assert status == 200 and body == {"episode_id": episode_id, "decided": False, "success": None, "votes": 0,
                                       "success_votes": 0, "round": 2}
+    new_key = store.key(episode_id)
+    assert new_key != old_key, "a new round, a new key: earlier voters cannot tell the item was contested"
+    for key in (old_key, new_key):
+        assert live_server.request("GET", f"/api/labels/frames/{key}/0/wrist", people["l1"])[0] == 404, \
+            "no lease carries over into the new round"
     for labeler in ("l1", "l4", "l2"):
         assert vote(live_server, store, people[labeler], episode_id, False)[0] == 201
     assert label(live_server, people, episode_id)["success"] is False
@@ -150,10 +149,6 @@ ITEM_KEYS = {"key", "final", "recent"}
 TALLY_KEYS = {"votes", "success", "failure"}
 VOTE_KEYS = {"key", "success", "tally"}
 URL = re.compile(r"/api/labels/frames/[A-Za-z0-9_-]{24}/[0-4]/(wrist|overhead)")
-
-
-def png_size(png: bytes) -> tuple[int, int]:
-    return Image.open(io.BytesIO(png)).size
 
 
 def test_labeler_endpoints_are_blinded(live_server, store, people):
@@ -224,6 +219,8 @@ def test_tally_skip_and_stats(live_server, store, people):
     remaining = first["remaining"]
     assert first["tally"] == {"votes": 0, "success": 0, "failure": 0} and remaining >= 2
     skip = first["item"]["key"]
+    again = {live_server.request("GET", "/api/labels/next", fresh)[1]["item"]["key"] for _ in range(4)}
+    assert again == {skip}, "the labeler's order is fixed: asking again serves the same item"
     status, second = live_server.request("GET", f"/api/labels/next?skip={skip}", fresh)
     assert second["item"]["key"] != skip and second["remaining"] == remaining
     for episode_id, votes in ((split_id, (True, True, False)), (unanimous_id, (False, False, False))):

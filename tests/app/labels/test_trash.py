@@ -88,3 +88,21 @@ def test_trash_keeps_episodes_out_of_the_queue_and_new_datasets(sessions):
         ("cur", "episode_trashed", f"episode {ids[0]}", {"reason": "blurry overhead camera"}),
         (None, "user_created", "cur", {"role": "researcher"}),
     ], "nothing for the refusals, nor for an empty that deleted nothing"
+
+
+def test_an_item_served_then_trashed_can_no_longer_be_seen_or_voted_on(sessions):
+    with sessions.begin() as session:
+        add_user(session, "lab", "labeler")
+    episode_id, _ = record(sessions, num_steps=3)
+    with sessions.begin() as session:
+        user = session.scalar(select(User).where(User.name == "lab"))
+        label_queue.enqueue(session)
+        key = label_queue.next_request(session, user).key
+        assert label_queue.leased(session, key, user) is not None
+        assert label_queue.queued_frame_png(session, key, "wrist", 0, 16, user) is not None
+    with sessions.begin() as session:
+        trash.trash(session, episode_id, None, "fogged")
+    with sessions() as session:
+        user = session.scalar(select(User).where(User.name == "lab"))
+        assert label_queue.leased(session, key, user) is None, "a vote checks the lease: none for a trashed item"
+        assert label_queue.queued_frame_png(session, key, "wrist", 0, 16, user) is None

@@ -15,6 +15,7 @@ from app.db.migrate import open_store
 from app.db.models import Episode, EvaluationEpisode, RolloutClaim, utcnow
 from app.services.collection import collect_scripted
 from app.services.evaluation import run_evaluation
+from app.services.jobs import evaluate_params
 from app.services.training import train_config, train_on_dataset
 from tests.app.worker.seed import TINY_NET
 from tests.conftest import new_database
@@ -36,16 +37,27 @@ def two_policies(tmp_path):
     return sessions, checkpoints
 
 
-def test_each_policy_runs_under_its_own_datas_simulator(tmp_path):
+def test_each_policy_runs_under_its_own_datas_simulator_as_the_stored_assignment_says(tmp_path):
+    """The job's params, as the API makes them, hold random scenes and the assignment itself:
+    rollout i plays the stored assignment[i] (here turned around, to tell it from what the
+    seed would give) on scene base_seed + i."""
     sessions, checkpoints = two_policies(tmp_path)
-    params = {"checkpoint_ids": list(checkpoints.values()), "episodes": 6, "seed": 3, "base_seed": 100}
+    ids = list(checkpoints.values())
     with sessions.begin() as session:
+        params = evaluate_params(session, {"checkpoint_ids": ids, "episodes": 6})
+        assert sorted(params["assignment"]) == [0, 0, 0, 1, 1, 1]
+        params["assignment"] = [1 - pick for pick in params["assignment"]]
         job_id = create_job(session, "evaluate", params).id
     run_evaluation(sessions, job_id, params, on_progress=lambda share: None, check=lambda: None, worker="w")
     with sessions() as session:
         ran = session.execute(select(EvaluationEpisode.checkpoint_id, Episode.sim_config)
                               .join(Episode, Episode.id == EvaluationEpisode.episode_id)).all()
+        played = session.execute(select(EvaluationEpisode.index, EvaluationEpisode.checkpoint_id, Episode.seed)
+                                 .join(Episode, Episode.id == EvaluationEpisode.episode_id)
+                                 .order_by(EvaluationEpisode.index)).all()
         results = evaluation_results(session, job_id)
+    assert [(c, seed) for _, c, seed in played] == [(ids[pick], params["base_seed"] + i)
+                                                    for i, pick in enumerate(params["assignment"])]
     assert {c for c, _ in ran} == set(checkpoints.values()), "both policies ran"
     for size, checkpoint in checkpoints.items():
         assert {config["image_height"] for c, config in ran if c == checkpoint} == {size}

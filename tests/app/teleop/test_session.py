@@ -1,11 +1,15 @@
-"""The cockpit's logic on a real SQLite store: record, discard, interrupt, resume."""
+"""The cockpit's logic on a real SQLite store: record, discard, interrupt, resume; a gizmo walk
+that a revoked token stops; the admin token file gone at its first cockpit login."""
 
 import numpy as np
 import pytest
 from sqlalchemy import select, text
 
+from app.auth import ADMIN_TOKEN_FILE, add_user, authenticate, ensure_admin, revoke_token, rotate_token
 from app.db.migrate import open_store
 from app.db.models import Episode, KeyEvent, Step
+from app.server import cockpit_callbacks
+from app.teleop.cockpit import TokenRevoked, walk_to
 from app.teleop.session import StepNotStored, TeleopSession
 from tests.conftest import new_database
 from vbt_core.contract import Action
@@ -233,3 +237,42 @@ def test_a_thin_scene_is_of_a_kind_the_store_holds_least_of(sessions):
         thinnest = {(t["fold"], t["distractors"]) for t in coverage(s)["thinnest"]}
     assert scene_kind(view.seed, CONFIG) in thinnest and view.message.startswith(f"New scene {view.seed}.")
     session.close()
+
+
+def test_a_gizmo_walk_stops_at_the_step_after_its_token_is_revoked(sessions):
+    """The walk checks the token before every step, against the store: revoked after the
+    third step, it records three and stops; not revoked, the same walk goes on to the goal."""
+    with sessions.begin() as s:
+        token = add_user(s, "walker", "operator")
+
+    def logged_in() -> bool:
+        with sessions() as s:
+            return authenticate(s, token) is not None
+
+    def revoke_after_three(view) -> None:
+        if view.step == 3:
+            with sessions.begin() as s:
+                revoke_token(s, "walker")
+
+    session = TeleopSession(sessions, "walker", CONFIG)
+    session.new_scene(7)
+    episode_id = session.start("play").episode_id
+    goal = session.env.target + np.array([0.0, 0.0, 0.2])  # many 1 cm steps away
+    with pytest.raises(TokenRevoked):
+        walk_to(session, goal, lambda: 0.01, revoke_after_three, logged_in)
+    assert len(stored(sessions, episode_id)[1]) == 3
+    with sessions.begin() as s:
+        token = rotate_token(s, "walker")
+    view = walk_to(session, goal, lambda: 0.01, lambda view: None, logged_in)
+    assert view.step > 10
+    session.close()
+
+
+def test_the_admin_token_file_goes_at_its_first_use_in_the_cockpit_too(sessions, tmp_path):
+    with sessions.begin() as s:
+        token = ensure_admin(s, tmp_path)
+    _, login, _ = cockpit_callbacks(sessions, tmp_path)
+    assert (tmp_path / ADMIN_TOKEN_FILE).exists()
+    assert login("not-the-token") is None and (tmp_path / ADMIN_TOKEN_FILE).exists()
+    assert login(token).role == "admin"
+    assert not (tmp_path / ADMIN_TOKEN_FILE).exists()

@@ -20,7 +20,7 @@ def vbt(data_dir: Path, *args: str) -> str:
 
 
 def seed_store(data_dir: Path, episodes: int = 4) -> None:
-    vbt(data_dir, "collect", "--protocol", "vbt", "--episodes", str(episodes), "--image-size", "32")
+    vbt(data_dir, "collect", "--protocol", "vbt", "--episodes", str(episodes), "--seed", "0", "--image-size", "32")
     listed = vbt(data_dir, "dataset", "create", "d", "--mix", "vbt=1", "--steps", "120", "--holdout", "0.5")
     assert "dataset d" in listed, listed
 

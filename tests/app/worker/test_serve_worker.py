@@ -18,7 +18,7 @@ def test_serve_restarts_a_worker_that_dies(tmp_path, monkeypatch):
         def live_tags(timeout: float = 60, until=bool) -> list[str]:
             deadline = time.monotonic() + timeout
             while time.monotonic() < deadline:
-                tags = [w["tag"] for w in server.request("GET", "/api/health")[1]["workers"]]
+                tags = [w["tag"] for w in server.request("GET", "/api/health", server.admin_token)[1]["workers"]]
                 if until(tags):
                     return tags
                 time.sleep(0.2)

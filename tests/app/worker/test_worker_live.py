@@ -63,7 +63,7 @@ def post_job(server, body: dict) -> dict:
 
 def test_bad_jobs_are_refused_naming_the_field(server):
     status, body = server.request("POST", "/api/jobs", server.researcher, {**train_params(5), "dataset": "nope"})
-    assert status == 422 and "nope" in body["detail"]
+    assert status == 404 and "nope" in body["detail"], "what a job names must be stored"
     status, body = server.request("POST", "/api/jobs", server.researcher, {**train_params(5), "algo": "ppo"})
     assert status == 422
     status, body = server.request("POST", "/api/jobs", server.researcher, {**train_params(5), "encoders": "many"})
@@ -224,7 +224,7 @@ def test_ab_evaluation_is_blinded_and_scored(server):
 
 
 def health(server) -> dict:
-    status, body = server.request("GET", "/api/health")
+    status, body = server.request("GET", "/api/health", server.admin_token)
     assert status == 200, body
     return body
 
