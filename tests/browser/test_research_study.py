@@ -117,6 +117,6 @@ def test_study_routes_are_for_researchers_and_reproduce_jobs_only(server):
     status, body = server.request("POST", "/api/jobs", researcher, {"kind": "reproduce", "scale": "huge"})
     assert status == 422 and "scale" in json.dumps(body)
     status, body = server.request("POST", "/api/jobs", researcher, {"kind": "train", "dataset": "nope", "algo": "bc"})
-    assert status == 422
+    assert status == 404 and "nope" in body["detail"]
     status, _ = server.request("GET", "/api/jobs/1/study/secrets.txt", researcher)
     assert status in (404, 422)
