@@ -9,7 +9,7 @@ from app.settings import get_settings
 router = APIRouter(prefix="/health", tags=["health"])
 
 
-@router.get("", response_model=Health, response_model_exclude_none=True)
+@router.get("", response_model=Health, response_model_exclude_unset=True)
 def health(session: SessionDep, request: Request) -> Health:
     """Open to all: up (ok) or degraded (queued jobs that no live worker takes). With a
     researcher's or admin's token, also its database, who works the queue and what waits.
