@@ -11,7 +11,7 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy.orm import Session
 
 from app.auth import authenticate, forget_admin_token_file
-from app.api.schemas import MAX_ID
+from app.api.schemas import DATASET_NAME, MAX_ID, USER_NAME
 from app.db.models import User
 from app.settings import get_settings
 
@@ -21,6 +21,9 @@ bearer = HTTPBearer(auto_error=False)
 # rather than sent to the database to overflow.
 DbId = Annotated[int, Path(ge=1, le=MAX_ID, description="a row id")]
 QueryId = Annotated[int, Field(ge=1, le=MAX_ID)]
+# Names in paths, checked as the store allows them (schemas.USER_NAME, DATASET_NAME).
+UserName = Annotated[str, Path(pattern=USER_NAME, max_length=64, description="a user's name")]
+DatasetName = Annotated[str, Path(pattern=DATASET_NAME, max_length=128, description="a dataset's name")]
 # A labeling queue item's opaque key (app.db.label_queue): what labelers know episodes by.
 LABEL_KEY = r"^[A-Za-z0-9_-]{1,32}$"
 LabelKey = Annotated[str, Path(pattern=LABEL_KEY, description="a labeling queue item's key")]

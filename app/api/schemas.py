@@ -18,6 +18,10 @@ from vbt_core.data.mixing import check_mix
 from vbt_core.study.plan import SCALES
 
 MAX_ID = 2**31 - 1  # row ids are 32-bit in the store (app/api/deps.py)
+# Names as the store allows them; a name in a path or a query is checked too (deps.py), so
+# bytes PostgreSQL refuses in text (NUL) never reach a query.
+USER_NAME = r"^[A-Za-z0-9._-]+$"
+DATASET_NAME = r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"
 
 # The store's enumerations, as OpenAPI enums: their values are listed once, in app.db.models.
 Role = Literal[*ROLES]
@@ -83,7 +87,7 @@ class Body(BaseModel):
 
 
 class UserCreate(Body):
-    name: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9._-]+$")
+    name: str = Field(min_length=1, max_length=64, pattern=USER_NAME)
     role: Role
 
 
@@ -158,7 +162,7 @@ class DatasetRequest(Body):
 
 
 class DatasetCreate(DatasetRequest):
-    name: str = Field(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+    name: str = Field(min_length=1, max_length=128, pattern=DATASET_NAME)
 
 
 class PreviewProtocol(BaseModel):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, HTTPException, Query, Response, status
 
-from app.api.deps import MAX_ID, DbId, PageDep, QueryId, ResearcherUser, SessionDep
+from app.api.deps import DATASET_NAME, MAX_ID, DbId, PageDep, QueryId, ResearcherUser, SessionDep
 from app.api.schemas import Calibration, CheckpointOut, EpisodeValues, KeyStepSummary, QGrid, QHistograms
 from app.db.jobs import list_checkpoints
 from app.db.models import Checkpoint
@@ -44,7 +44,7 @@ KEY_STEPS_DATASET = "whose held-out vbt episodes; default the (first) checkpoint
 @router.get("/key-steps", response_model=list[KeyStepSummary])
 def compared_key_steps(session: SessionDep, _: ResearcherUser,
                        checkpoint: list[QueryId] = Query(min_length=1, max_length=16, description="checkpoint ids, compared"),
-                       dataset: str | None = Query(None, description=KEY_STEPS_DATASET),
+                       dataset: str | None = Query(None, pattern=DATASET_NAME, max_length=128, description=KEY_STEPS_DATASET),
                        version: int | None = Query(None, ge=1, le=MAX_ID)):
     checkpoints = [_checkpoint(session, checkpoint_id) for checkpoint_id in checkpoint]
     return _computed(lambda: analysis.key_step_comparison(session, checkpoints, dataset, version))
@@ -59,7 +59,7 @@ def episode_values(checkpoint_id: DbId, session: SessionDep, _: ResearcherUser,
 
 @router.get("/{checkpoint_id}/key-steps", response_model=KeyStepSummary)
 def key_steps(checkpoint_id: DbId, session: SessionDep, _: ResearcherUser,
-              dataset: str | None = Query(None, description=KEY_STEPS_DATASET),
+              dataset: str | None = Query(None, pattern=DATASET_NAME, max_length=128, description=KEY_STEPS_DATASET),
               version: int | None = Query(None, ge=1, le=MAX_ID)):
     checkpoint = _checkpoint(session, checkpoint_id)
     return _computed(lambda: analysis.key_step_comparison(session, [checkpoint], dataset, version)[0])
@@ -74,7 +74,8 @@ def q_histogram(checkpoint_id: DbId, session: SessionDep, _: ResearcherUser,
 
 @router.get("/{checkpoint_id}/calibration", response_model=Calibration)
 def calibration(checkpoint_id: DbId, session: SessionDep, _: ResearcherUser,
-                dataset: str | None = Query(None, description="whose held-out episodes; default the checkpoint's own version"),
+                dataset: str | None = Query(None, pattern=DATASET_NAME, max_length=128,
+                                              description="whose held-out episodes; default the checkpoint's own version"),
                 version: int | None = Query(None, ge=1, le=MAX_ID),
                 bins: int = Query(10, ge=2, le=100)):
     checkpoint = _checkpoint(session, checkpoint_id)

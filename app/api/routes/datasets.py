@@ -11,7 +11,7 @@ from fastapi import APIRouter, HTTPException, Query, Request, Response, status
 from fastapi.responses import FileResponse
 from sqlalchemy.exc import IntegrityError
 
-from app.api.deps import MAX_ID, PageDep, ResearcherUser, SessionDep
+from app.api.deps import MAX_ID, DatasetName, PageDep, ResearcherUser, SessionDep
 from app.api.schemas import DatasetCreate, DatasetDetail, DatasetOut, DatasetPreview, DatasetRequest
 from app.db.datasets import create_dataset, dataset_members, preview_dataset
 from app.db.queries import get_dataset, list_datasets
@@ -53,7 +53,7 @@ def create(body: DatasetCreate, session: SessionDep, _: ResearcherUser):
 
 
 @router.get("/{name}", response_model=DatasetDetail)
-def dataset(name: str, session: SessionDep, _: ResearcherUser, page: PageDep, response: Response,
+def dataset(name: DatasetName, session: SessionDep, _: ResearcherUser, page: PageDep, response: Response,
             version: int | None = Query(None, ge=1, le=MAX_ID, description="default: the latest")):
     """One version, with a page of its episodes (X-Total-Count: all of them)."""
     try:
@@ -65,7 +65,7 @@ def dataset(name: str, session: SessionDep, _: ResearcherUser, page: PageDep, re
 
 @router.get("/{name}/export", response_class=FileResponse,
             responses={200: {"content": {media: {} for media in MEDIA_TYPES.values()}}})
-def export(name: str, request: Request, _: ResearcherUser,
+def export(name: DatasetName, request: Request, _: ResearcherUser,
            format_: Literal[*FORMATS] = Query(alias="format", description="; ".join(f"{k}: {v}" for k, v in FORMATS.items())),
            split: Literal[*EXPORT_SPLITS] = Query("all"),
            version: int | None = Query(None, ge=1, le=MAX_ID, description="default: the latest"),

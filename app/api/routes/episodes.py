@@ -7,10 +7,11 @@ from typing import Literal
 
 from fastapi import APIRouter, HTTPException, Path, Query, Response, status
 
-from app.api.deps import MAX_ID, READERS, CurrentUser, DbId, PageDep, ResearcherUser, SessionDep
+from app.api.deps import DATASET_NAME, MAX_ID, READERS, USER_NAME, CurrentUser, DbId, PageDep, ResearcherUser, SessionDep
 from app.api.schemas import EpisodeDetail, EpisodeLabel, EpisodeOut, EpisodeStatus, TrashIn
 from app.db import trash, votes
 from app.db.models import CAMERAS, PROTOCOLS, Episode
+from vbt_core.protocols.events import KINDS as EVENT_KINDS
 from app.db.queries import (EpisodeFilter, count_episodes, episode_steps, frame_png, get_dataset, get_user,
                             list_episodes)
 
@@ -27,9 +28,10 @@ def episodes(session: SessionDep, user: CurrentUser, response: Response,
              protocol: Literal[*PROTOCOLS] | None = Query(None),
              status_: EpisodeStatus | None = Query(None, alias="status"),
              trashed: bool = Query(False, description="list the trash instead"),
-             operator: str | None = Query(None, max_length=64, description="recorded by this user"),
-             key_event: str | None = Query(None, max_length=32, description="holding a key event of this kind"),
-             dataset: str | None = Query(None, max_length=128, description="in this dataset (its latest version)"),
+             operator: str | None = Query(None, pattern=USER_NAME, max_length=64, description="recorded by this user"),
+             key_event: Literal[*EVENT_KINDS] | None = Query(None, description="holding a key event of this kind"),
+             dataset: str | None = Query(None, pattern=DATASET_NAME, max_length=128,
+                                         description="in this dataset (its latest version)"),
              success: bool | None = Query(None, description="the simulator's verdict"),
              label: Literal["success", "failure", "undecided"] | None = Query(None, description="the labelers' majority"),
              newest_first: bool = Query(False, description="the newest episodes first (default: the oldest)"),

@@ -8,7 +8,7 @@ from typing import Literal
 
 from fastapi import APIRouter, HTTPException, Query, Response, status
 
-from app.api.deps import MAX_ID, PageDep, ResearcherUser, SessionDep
+from app.api.deps import MAX_ID, DatasetName, PageDep, ResearcherUser, SessionDep
 from app.api.schemas import Coverage, ResearchEpisode, Split
 from app.db.models import PROTOCOLS
 from app.db.queries import dataset_split_episodes, get_dataset
@@ -18,7 +18,7 @@ router = APIRouter(prefix="/research", tags=["research"])
 
 
 @router.get("/datasets/{name}/episodes", response_model=list[ResearchEpisode])
-def dataset_episodes(name: str, session: SessionDep, _: ResearcherUser, page: PageDep, response: Response,
+def dataset_episodes(name: DatasetName, session: SessionDep, _: ResearcherUser, page: PageDep, response: Response,
                      version: int | None = Query(None, ge=1, le=MAX_ID), split: Split | None = Query(None)):
     """A page of the dataset's episodes (of one split), by id."""
     try:

@@ -1,6 +1,6 @@
 from fastapi import APIRouter, HTTPException, Response, status
 
-from app.api.deps import AdminUser, CurrentUser, PageDep, SessionDep
+from app.api.deps import AdminUser, CurrentUser, PageDep, SessionDep, UserName
 from app.api.schemas import UserCreate, UserCreated, UserOut, UserToken
 from app.auth import add_user, revoke_token, rotate_token
 from app.db.models import User
@@ -36,7 +36,7 @@ def _refuse(error: Exception) -> HTTPException:
 
 
 @router.post("/{name}/token", response_model=UserToken)
-def rotate(name: str, session: SessionDep, admin: AdminUser) -> UserToken:
+def rotate(name: UserName, session: SessionDep, admin: AdminUser) -> UserToken:
     """A new token for the user, shown only now; their old one is refused from now on,
     in open cockpit tabs too."""
     try:
@@ -48,7 +48,7 @@ def rotate(name: str, session: SessionDep, admin: AdminUser) -> UserToken:
 
 
 @router.delete("/{name}/token", status_code=status.HTTP_204_NO_CONTENT)
-def revoke(name: str, session: SessionDep, admin: AdminUser) -> None:
+def revoke(name: UserName, session: SessionDep, admin: AdminUser) -> None:
     """Revoke the user's token: they are disabled until an admin rotates in a new one."""
     if name == admin.name:
         raise HTTPException(status.HTTP_409_CONFLICT, "name: you would lock yourself out; rotate your token instead")
