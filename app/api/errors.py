@@ -40,16 +40,23 @@ async def validation_error(request: Request, exc: RequestValidationError) -> JSO
     return JSONResponse({"detail": describe(errors), "errors": errors}, status_code=422)
 
 
+def _path_patterns(app: FastAPI) -> list[tuple]:
+    """(compiled path, its parameter count, its methods) of every OpenAPI path, built once."""
+    if not hasattr(app.state, "path_patterns"):
+        app.state.path_patterns = [(compile_path(template)[0], template.count("{"), {m.upper() for m in operations})
+                                   for template, operations in app.openapi()["paths"].items()]
+    return app.state.path_patterns
+
+
 async def method_not_allowed(request: Request, exc: StarletteHTTPException) -> JSONResponse:
     """405 with every method the path has in Allow (RFC 9110), not only those of the first
     route that matched it (GET and POST of /api/jobs are two routes)."""
     path = request.url.path
-    matches = [(template.count("{"), operations) for template, operations in request.app.openapi()["paths"].items()
-               if compile_path(template)[0].match(path)]
+    matches = [(params, methods) for pattern, params, methods in _path_patterns(request.app) if pattern.match(path)]
     # /datasets/preview is its own resource, not /datasets/{name}: the fewest parameters win,
     # as the router's order of routes has it
     fewest = min((params for params, _ in matches), default=0)
-    methods = sorted({method.upper() for params, operations in matches if params == fewest for method in operations})
+    methods = sorted({method for params, found in matches if params == fewest for method in found})
     allow = ", ".join(methods)
     return JSONResponse({"detail": f"method {request.method}: not allowed here; allowed: {allow}"},
                         status_code=405, headers={"Allow": allow})
