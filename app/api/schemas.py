@@ -418,7 +418,7 @@ class ReproduceJobIn(Body):
     kind: Literal["reproduce"]
     scale: Literal[*SCALES] = Field("smoke", description="smoke: minutes; small: about two hours on 2 cores; "
                                                           "paper: the paper's sizes, for a GPU")
-    seeds: int | None = Field(None, ge=1, le=10, description="training seeds per model; default the scale's")
+    seeds: int | None = Field(None, ge=1, le=10, description="training seeds of every model; default the scale's own")
     seed: int = Field(0, ge=0, le=1_000_000, description="the study's seed")
 
 
@@ -462,7 +462,7 @@ class StudyClaim(BaseModel):
 class StudyOut(BaseModel):
     job_id: int
     scale: str
-    seeds: int
+    seeds: int | None = Field(description="training seeds of every model; null: the scale's own")
     done: list[str] = Field(description="the stages finished so far, of collect, datasets, train, evaluate, "
                                         "analyse, report")
     claims: list[StudyClaim] = Field(description="empty until the report stage is done")

@@ -35,7 +35,7 @@ def reproduce(args: argparse.Namespace) -> int:
     settings = get_settings()
     scale = SCALES[args.scale]
     if args.seeds is not None:
-        scale = replace(scale, seeds=args.seeds)
+        scale = scale.with_seeds(args.seeds)
     if args.dataset_steps is not None:
         scale = replace(scale, train_steps_per_dataset=args.dataset_steps)
     out = args.out or study_folder(settings.data_dir, scale.name, args.seeds, args.seed)
@@ -61,7 +61,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--scale", choices=list(SCALES), default="small",
                         help="smoke: minutes, a check of the pipeline; small: about 95 minutes on 2 "
                              "cores; paper: the paper's sizes, for a GPU")
-    parser.add_argument("--seeds", type=int, default=None, help="training seeds per model (default: the scale's)")
+    parser.add_argument("--seeds", type=int, default=None, help="training seeds of every model (default: the scale's, more for the models Table 1's claims compare)")
     parser.add_argument("--seed", type=int, default=0, help="the study's seed (datasets, training, A/B)")
     parser.add_argument("--out", default=None, help="folder of the report and its state (default: "
                                                     "<data dir>/study-<scale>, the research page's too)")

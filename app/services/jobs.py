@@ -43,11 +43,11 @@ def evaluate_params(session: Session, values: dict[str, Any]) -> dict:
 
 
 def reproduce_params(session: Session, values: dict[str, Any]) -> dict:
-    """{"scale", "seeds" (the scale's if not given), "seed"}: what `vbt reproduce` takes."""
+    """{"scale", "seeds" (of every model; None: the scale's own), "seed"}: what `vbt reproduce` takes."""
     scale = values.get("scale", "smoke")
     if scale not in SCALES:
         raise ValueError(f"scale: expected one of {', '.join(SCALES)}, got {scale!r}")
-    return {"scale": scale, "seeds": values.get("seeds") or SCALES[scale].seeds, "seed": values.get("seed", 0)}
+    return {"scale": scale, "seeds": values.get("seeds"), "seed": values.get("seed", 0)}
 
 
 def analyze_params(session: Session, values: dict[str, Any]) -> dict:

@@ -3,7 +3,7 @@
     collect   scripted episodes of each protocol until its usable steps cover every dataset
               (on random scene seeds; scripted episodes already stored are reused)
     datasets  Success, Coverage+Success, Play+Success, VBT: equal train steps (vbt_core.study.plan)
-    train     the paper's grid, `scale.seeds` seeds a model (a run resumes from its checkpoint)
+    train     the paper's grid, `scale.seeds_of` seeds a model (a run resumes from its checkpoint)
     evaluate  one blinded A/B job over every checkpoint, its rollouts shared by worker processes
     analyse   Figs. 4-6's numbers (the key-step episodes are the VBT dataset's held-out ones)
     report    figures, results.json and REPORT.md in the study's folder
@@ -165,7 +165,7 @@ class Study:
         own share of the cores: on 2 cores, two one-thread runs side by side made 1.48x the
         grad steps per second of one run on both (bench/seeds.py; jax.vmap over seeds made
         0.55x: XLA's CPU convolutions batched over parameters are grouped convolutions)."""
-        grid, done = [(kind, algo, s) for kind, algo in self.grid for s in range(self.scale.seeds)], self.state["checkpoints"]
+        grid, done = [(kind, algo, s) for kind, algo in self.grid for s in range(self.scale.seeds_of(kind, algo))], self.state["checkpoints"]
         key = "{}/{}/{}".format
         runs = sorted((run for run in grid if key(*run) not in done),
                       key=lambda run: not ALGORITHMS[run[1]].learns_q)  # the long runs first
@@ -185,13 +185,12 @@ class Study:
 
     def evaluate(self) -> None:
         ids = list(self.state["checkpoints"].values())
-        per_checkpoint = math.ceil(self.scale.rollouts / self.scale.seeds)
         if "evaluation_job" not in self.state:
             with self.sessions.begin() as session:
                 # scenes and assignment drawn at random and stored in the job, as for any A/B job:
                 # from the study's seed (public, 0 by default) a labeler could derive which
                 # policy played a rollout
-                job = submit_job(session, "evaluate", {"checkpoint_ids": ids, "episodes": per_checkpoint * len(ids)})
+                job = submit_job(session, "evaluate", {"checkpoint_ids": ids, "episodes": self.scale.rollouts_per_seed * len(ids)})
                 self.state["evaluation_job"] = job.id
             self._save_state()
         run_evaluation_job(self.sessions, self.database_url, self.state["evaluation_job"], self.workers,

@@ -4,7 +4,6 @@ uses for the same settings (so either resumes the other's), its stages as progre
 from __future__ import annotations
 
 import os
-from dataclasses import replace
 
 from app.services.reproduce import STAGES, Study
 from app.worker.context import JobContext
@@ -14,7 +13,7 @@ from vbt_core.study.folder import study_folder
 
 def reproduce_job(ctx: JobContext) -> None:
     params, settings = ctx.job.params, ctx.settings
-    scale = replace(SCALES[params["scale"]], seeds=params["seeds"])
+    scale = SCALES[params["scale"]] if params["seeds"] is None else SCALES[params["scale"]].with_seeds(params["seeds"])
     stages: dict[str, dict] = {}
 
     def on_progress(stage: str, share: float, message: str) -> None:

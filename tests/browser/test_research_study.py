@@ -64,10 +64,10 @@ def test_smoke_study_from_the_shell_and_the_research_page(browser, server, tmp_p
     after = counts(sessions)
     assert (after["Episode"] - after["EvaluationEpisode"], after["Dataset"], after["Checkpoint"]) == \
         (before["Episode"], before["Dataset"], before["Checkpoint"]), "nothing collected, drawn or trained again"
-    assert after["EvaluationEpisode"] == SCALES["smoke"].rollouts * len(GRID)
+    assert after["EvaluationEpisode"] == SCALES["smoke"].rollouts_per_seed * len(GRID)
     results = json.loads((out / "results.json").read_text())
     assert [r["model"] for r in results["table"]] == [f"{kind}/{algo}" for kind, algo in GRID]
-    assert {r["rollouts"] for r in results["table"]} == {SCALES["smoke"].rollouts}
+    assert {r["rollouts"] for r in results["table"]} == {SCALES["smoke"].rollouts_per_seed}
     with_q = [f"{kind}/{algo}" for kind, algo in GRID if algo != "bc"]
     assert list(results["key_steps"]["models"]) == with_q and results["key_steps"]["episodes"] >= 1
     assert list(results["key_steps"]["per_seed"]) == with_q  # each seed's Q - V, for the gap claims' intervals

@@ -20,6 +20,10 @@ from vbt_core.study.intervals import LEVEL, fixed_rng, gap_draws, interval, rate
 from vbt_core.study.plan import LABELS
 
 PAPER_DIFFERENCE = 0.13  # Table 1: VBT IQL 79% against Success BC 66%
+# Table 1's pairwise claims: (better, worse, the paper's figures); plan.CLAIM_MODELS are their models.
+RATE_CLAIMS = (("vbt/iql", "success/bc", "Table 1: 79 +- 3% against 66 +- 4% (+13)"),
+               ("vbt/iql", "success/iql", "Table 1: 79 +- 3% against 69 +- 3% (+10)"),
+               ("vbt/bc", "success/bc", "Table 1: 73 +- 3% against 66 +- 4%"))
 
 
 def model_name(key: str) -> str:
@@ -127,14 +131,8 @@ def paper_claims(results: dict) -> list[dict]:
     a study of some models only (`--only`) checks the claims about those alone."""
     table = {row["model"]: row for row in results["table"]}
     key_steps, histograms = results["key_steps"], results["histograms"]
-    checks = [
-        ((table, "vbt/iql", "success/bc"), lambda: rate_claim(table, "vbt/iql", "success/bc",
-                                                              "Table 1: 79 +- 3% against 66 +- 4% (+13)")),
-        ((table, "vbt/iql", "success/iql"), lambda: rate_claim(table, "vbt/iql", "success/iql",
-                                                               "Table 1: 79 +- 3% against 69 +- 3% (+10)")),
-        ((table, "vbt/bc", "success/bc"), lambda: rate_claim(table, "vbt/bc", "success/bc",
-                                                             "Table 1: 73 +- 3% against 66 +- 4%")),
-    ]
+    checks = [((table, better, worse), lambda b=better, w=worse, p=paper: rate_claim(table, b, w, p))
+              for better, worse, paper in RATE_CLAIMS]
     if len(table) > 1:
         checks.append(((table, "vbt/iql"), lambda: best_claim(table, "vbt/iql", "Table 1: VBT IQL 79%, the highest")))
     for model in ("vbt/iql", "vbt/awac"):

@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from vbt_core.study.plan import SCALES
 
 FIGURES = {"table": "table1.png", "curves": "fig4_values.png", "key_steps": "fig5_key_steps.png",
            "histograms": "fig6_histograms.png", "calibration": "calibration.png"}
@@ -14,10 +13,10 @@ FILES = ("REPORT.md", "results.json", *FIGURES.values())
 
 
 def study_folder(data_dir: Path, scale: str, seeds: int | None = None, seed: int = 0) -> Path:
-    """The default folder of a study: one per scale, seed count and seed, so a run with other
-    settings never meets another's state."""
+    """The default folder of a study: one per scale, seed count (None: the scale's own) and
+    seed, so a run with other settings never meets another's state."""
     name = f"study-{scale}"
-    if seeds is not None and seeds != SCALES[scale].seeds:
+    if seeds is not None:
         name += f"-{seeds}seeds"
     if seed:
         name += f"-seed{seed}"

@@ -10,7 +10,7 @@ episodes are the key-step set of Figs. 4 and 5 (the paper's had 35)."""
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 # Dataset kind -> mixture by share of steps. Names are store dataset names' suffixes.
 DATASETS: dict[str, dict[str, float]] = {
@@ -29,6 +29,10 @@ GRID: tuple[tuple[str, str], ...] = (
     ("play-success", "awac"), ("play-success", "iql"),
     ("vbt", "bc"), ("vbt", "awac"), ("vbt", "iql"),
 )
+# The models Table 1's claims compare (vbt_core.study.claims): they get a scale's `claim_seeds`,
+# since a difference of two models' rates is only as sure as the seeds behind each.
+CLAIM_MODELS: frozenset[tuple[str, str]] = frozenset({("vbt", "iql"), ("vbt", "bc"), ("success", "bc"),
+                                                     ("success", "iql")})
 
 
 def grid_of(models: Sequence[str] = ()) -> tuple[tuple[str, str], ...]:
@@ -51,12 +55,20 @@ class Scale:
     name: str
     train_steps_per_dataset: int  # steps each dataset trains on (equal across datasets)
     grad_steps: int  # gradient steps per model
-    seeds: int  # training seeds per model
-    rollouts: int  # A/B rollouts per model, over its seeds together
+    seeds: int  # training seeds of a model no Table-1 claim compares
+    rollouts_per_seed: int  # A/B rollouts of each trained model (one seed's checkpoint)
+    claim_seeds: int | None = None  # training seeds of each of CLAIM_MODELS (None: `seeds`)
     heldout: float = 0.1  # share of each dataset's episodes held out
     vbt_heldout: float = 0.25  # share of the VBT dataset's held out (the key-step episodes)
     preset: str = "small"  # network preset (vbt_core.learn.config.PRESETS)
     image_size: int = 96  # camera side at collection (the network resizes to its own)
+
+    def seeds_of(self, kind: str, algo: str) -> int:
+        return (self.claim_seeds or self.seeds) if (kind, algo) in CLAIM_MODELS else self.seeds
+
+    def with_seeds(self, seeds: int) -> Scale:
+        """Every model with `seeds` seeds (`vbt reproduce --seeds`): a lever run on one seed."""
+        return replace(self, seeds=seeds, claim_seeds=None)
 
     def total_steps(self, kind: str) -> int:
         """The dataset's size before its hold-out, so that its train split is the same size
@@ -81,12 +93,15 @@ class Scale:
 
 SCALES: dict[str, Scale] = {
     # The whole pipeline at toy sizes: what the test suite runs end to end.
-    "smoke": Scale("smoke", train_steps_per_dataset=240, grad_steps=20, seeds=1, rollouts=2,
+    "smoke": Scale("smoke", train_steps_per_dataset=240, grad_steps=20, seeds=1, rollouts_per_seed=2,
                    heldout=0.2, vbt_heldout=0.4),
-    # The issue's `small`: >= 4,000-step datasets, >= 10,000 gradient steps, 2 seeds,
-    # >= 60 rollouts a model; sized to run on 2 CPU cores.
-    "small": Scale("small", train_steps_per_dataset=4000, grad_steps=10_000, seeds=2, rollouts=60),
+    # 4 seeds of each model a Table-1 claim compares and 2 of the others (28 runs), 20 A/B
+    # rollouts each, in under 120 minutes on 2 CPU cores (issue 26). At 10,000 gradient steps a
+    # run, training alone would take 97 minutes at the quietest 2-core rate measured (21.5 grad
+    # steps/s a process) and 138 at 2026-12-19's (15); 6,000 fits. Fixed before the run.
+    "small": Scale("small", train_steps_per_dataset=4000, grad_steps=6_000, seeds=2, claim_seeds=4,
+                   rollouts_per_seed=20),
     # The paper's sizes (10,000-step datasets, 700,000 gradient steps), for a GPU.
-    "paper": Scale("paper", train_steps_per_dataset=10_000, grad_steps=700_000, seeds=3, rollouts=100,
+    "paper": Scale("paper", train_steps_per_dataset=10_000, grad_steps=700_000, seeds=3, rollouts_per_seed=34,
                    preset="paper"),
 }

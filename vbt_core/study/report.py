@@ -18,6 +18,13 @@ def _mean_se(value: dict) -> str:
     return f"{value['mean']:.3f}" + ("" if value["se"] is None else f" +- {value['se']:.3f}")
 
 
+def _seeds(scale: dict) -> str:
+    claim = scale.get("claim_seeds")
+    if not claim or claim == scale["seeds"]:
+        return str(scale["seeds"])
+    return f"{claim} for VBT IQL, VBT BC, Success BC and Success IQL (Table 1's claims compare them), {scale['seeds']} for the others"
+
+
 def _figure(title: str, figures: dict[str, str], name: str) -> list[str]:
     """The figure's lines; a study of some models (`--only`) may have none to draw."""
     if name not in figures:
@@ -34,8 +41,8 @@ def write_report(out: Path, results: dict, claims: list[dict], figures: dict[str
     lines += ["## Settings", "", "| setting | value |", "|---|---|"]
     train = settings["train"]
     rows = [("training steps per dataset", scale["train_steps_per_dataset"]),
-            ("gradient steps per model", scale["grad_steps"]), ("seeds per model", scale["seeds"]),
-            ("A/B rollouts per model (seeds pooled)", scale["rollouts"]),
+            ("gradient steps per model", scale["grad_steps"]),
+            ("seeds per model", _seeds(scale)), ("A/B rollouts per seed", scale["rollouts_per_seed"]),
             ("held out", f"{scale['heldout']:.0%} of each dataset's episodes, VBT {scale['vbt_heldout']:.0%}"),
             ("network preset", scale["preset"]), ("batch size", train["batch_size"]),
             ("beta (advantage multiplier)", train["beta"]), ("IQL expectile", train["expectile"]),

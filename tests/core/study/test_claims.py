@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from vbt_core.study import SCALES
-from vbt_core.study.claims import best_claim, gap_claim, overfit_claim, paper_claims, power_line, rate_claim
+from vbt_core.study.claims import RATE_CLAIMS, best_claim, gap_claim, overfit_claim, paper_claims, power_line, rate_claim
 from vbt_core.study.intervals import distance_draws, fixed_rng, seeds_needed, verdict
-from vbt_core.study.plan import DATASETS, GRID, grid_of, kinds_of
+from vbt_core.study.plan import CLAIM_MODELS, DATASETS, GRID, grid_of, kinds_of
 
 
 def row(*seeds: tuple[int, int]) -> dict:
@@ -126,6 +126,16 @@ def test_seeds_needed_and_the_power_line():
     assert "standard deviation of 14 points (pooled over 2 models)" in line
     assert line.endswith("needs 19 seeds per model, and this study has 1: too few.")  # 18.56 rounded up
     assert "no model has two seeds" in power_line({"vbt/iql": row((24, 30))})
+
+
+def test_small_trains_four_seeds_of_each_model_table_1_compares_and_two_of_the_others():
+    compared = {model for better, worse, _ in RATE_CLAIMS for model in (better, worse)}
+    assert {f"{kind}/{algo}" for kind, algo in CLAIM_MODELS} == compared
+    small = SCALES["small"]
+    seeds = {f"{kind}/{algo}": small.seeds_of(kind, algo) for kind, algo in GRID}
+    assert seeds == {model: 4 if model in compared else 2 for model in seeds}
+    assert sum(seeds.values()) == 28
+    assert {small.with_seeds(1).seeds_of(kind, algo) for kind, algo in GRID} == {1}  # --seeds: every model
 
 
 @pytest.mark.parametrize("scale", list(SCALES.values()), ids=list(SCALES))
