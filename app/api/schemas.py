@@ -101,6 +101,24 @@ class KeyEventOut(BaseModel):
     kind: str
 
 
+class FlagOut(BaseModel):
+    """A quality flag (vbt_core/data/flags.py): what to look at, at which steps, and why."""
+    model_config = ConfigDict(from_attributes=True)
+    name: str
+    start_step: int = Field(description="first step flagged")
+    end_step: int = Field(description="last step flagged, inclusive")
+    reason: str
+    dismissed: bool = Field(description="a reviewer kept the episode and dismissed this flag")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _dismissed(cls, value):
+        if hasattr(value, "dismissed_at"):
+            return {k: getattr(value, k) for k in ("name", "start_step", "end_step", "reason")} | {
+                "dismissed": value.dismissed_at is not None}
+        return value
+
+
 class EpisodeOut(BaseModel):
     """An episode (`GET /episodes`, `vbt episodes --json`)."""
     model_config = ConfigDict(from_attributes=True)
@@ -120,6 +138,8 @@ class EpisodeOut(BaseModel):
     trash_reason: str | None
     miss_mode: str | None = Field(description="how the scripted VBT operator missed on purpose "
                                   "(premature, near, far); null for every other episode")
+    flags: list[FlagOut] = Field(description="its quality flags in step order (to an operator, none that "
+                                             "reads the labelers' votes)")
 
 
 class StepAction(BaseModel):

@@ -33,6 +33,7 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, column_property, mapped_column, relationship
 
+from vbt_core.data.flags import FLAG_NAMES
 from vbt_core.protocols import PROTOCOLS as PROTOCOL_CLASSES
 
 ROLES = ("operator", "labeler", "researcher", "admin")
@@ -126,11 +127,34 @@ class Episode(Base):
     # How the scripted VBT operator missed on purpose (vbt_core.protocols.scripted.MISS_MODES;
     # migration 0014); None for every other episode, a person's included.
     miss_mode: Mapped[str | None] = mapped_column(String(16))
+    # When its quality flags were last computed (migration 0015); None: not yet, which
+    # `vbt flags backfill` does.
+    flagged_at: Mapped[datetime | None]
 
     operator: Mapped[User] = relationship(lazy="joined")
     key_events: Mapped[list[KeyEvent]] = relationship(order_by="KeyEvent.step",
                                                       cascade="all, delete-orphan",
                                                       passive_deletes=True)
+    flags: Mapped[list[EpisodeFlag]] = relationship(order_by="[EpisodeFlag.start_step, EpisodeFlag.id]",
+                                                    cascade="all, delete-orphan", passive_deletes=True)
+
+
+class EpisodeFlag(Base):
+    """What in an episode is worth a look (vbt_core/data/flags.py), its steps and why; a
+    reviewer keeps the episode (the flag dismissed, audited) or trashes it."""
+
+    __tablename__ = "episode_flags"
+    __table_args__ = (CheckConstraint(one_of("name", FLAG_NAMES), name="name"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    episode_id: Mapped[int] = mapped_column(ForeignKey("episodes.id", ondelete="CASCADE"), index=True)
+    name: Mapped[str] = mapped_column(String(32), index=True)
+    start_step: Mapped[int] = mapped_column(Integer)
+    end_step: Mapped[int] = mapped_column(Integer)
+    reason: Mapped[str] = mapped_column(String(255))
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    dismissed_at: Mapped[datetime | None]
+    dismissed_by: Mapped[int | None] = mapped_column(ForeignKey("users.id", ondelete="SET NULL"))
 
 
 class Step(Base):

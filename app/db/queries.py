@@ -10,7 +10,7 @@ from sqlalchemy.dialects.postgresql import insert as postgresql_insert
 from sqlalchemy.dialects.sqlite import insert as sqlite_insert
 from sqlalchemy.orm import Session, selectinload
 
-from app.db.models import (ROLES, SYSTEM_ACCOUNTS, Dataset, DatasetEpisode, Episode, Frame,
+from app.db.models import (ROLES, SYSTEM_ACCOUNTS, Dataset, DatasetEpisode, Episode, EpisodeFlag, Frame,
                            KeyEvent, Step, User, Vote, utcnow)
 from app.db.votes import decided_episodes
 
@@ -73,6 +73,7 @@ class EpisodeFilter:
     dataset_id: int | None = None  # a member of this dataset version
     success: bool | None = None  # the simulator's verdict
     label: str | None = None  # the labelers' majority: "success", "failure" or "undecided"
+    flag: str | None = None  # raising this quality flag, not dismissed (app/db/flags.py)
 
 
 def _filtered(query: Select, where: EpisodeFilter) -> Select:
@@ -91,6 +92,9 @@ def _filtered(query: Select, where: EpisodeFilter) -> Select:
                                            DatasetEpisode.dataset_id == where.dataset_id))
     if where.success is not None:
         query = query.where(Episode.success.is_(where.success))
+    if where.flag is not None:
+        query = query.where(exists().where(EpisodeFlag.episode_id == Episode.id, EpisodeFlag.name == where.flag,
+                                           EpisodeFlag.dismissed_at.is_(None)))
     if where.label is not None:
         if where.label == "undecided":
             query = query.where(Episode.id.not_in(decided_episodes().with_only_columns(Vote.episode_id)))
@@ -107,7 +111,7 @@ def list_episodes(session: Session, protocol: str | None = None, statuses: Seque
     loaded, narrowed by `where` (or by protocol, statuses and trash alone), a page of
     `limit` from `offset` if given."""
     where = where or EpisodeFilter(protocol, statuses, trashed)
-    query = (_filtered(select(Episode), where).options(selectinload(Episode.key_events))
+    query = (_filtered(select(Episode), where).options(selectinload(Episode.key_events), selectinload(Episode.flags))
              .order_by(Episode.id.desc() if newest_first else Episode.id).offset(offset).limit(limit))
     return list(session.scalars(query))
 

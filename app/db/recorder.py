@@ -22,6 +22,7 @@ import numpy as np
 from sqlalchemy import and_, insert, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
+from app.db.flags import flag_saved
 from app.db.interrupted import mark_interrupted
 from app.db.models import FINISHED_STATUSES, PROTOCOLS, Episode, Frame, KeyEvent, Step, utcnow
 from app.db.queries import get_or_create_user
@@ -161,6 +162,8 @@ class EpisodeRecorder:
         if ended != 1:
             self._swept(episode_id, "finish")
         self.episode_id = None
+        if status == "complete":
+            flag_saved(self._sessions, episode_id)
 
     def interrupt(self) -> None:
         """The writer goes away mid-episode (a closed tab): keep the episode as `incomplete`

@@ -22,7 +22,7 @@ function frame(episodeId, index, camera) {
 async function showList() {
   const query = new URLSearchParams();
   for (const [id, key] of [["f-protocol", "protocol"], ["f-status", "status"], ["f-success", "success"], ["f-label", "label"],
-    ["f-operator", "operator"], ["f-dataset", "dataset"], ["f-event", "key_event"]]) {
+    ["f-operator", "operator"], ["f-dataset", "dataset"], ["f-event", "key_event"], ["f-flag", "flag"]]) {
     if ($(id).value.trim()) query.set(key, $(id).value.trim());
   }
   query.set("limit", "500");
@@ -30,7 +30,8 @@ async function showList() {
   $("count").textContent = `${total} episode(s) match${items.length < total ? `; the first ${items.length} shown` : ""}.`;
   $("episode-rows").replaceChildren(...items.map((e) => {
     const tr = row([e.id, e.miss_mode ? `${e.protocol} (${e.miss_mode})` : e.protocol, e.status, e.num_steps, e.success,
-      e.operator, e.key_events.map((k) => `${k.kind}@${k.step}`).join(", ")]);
+      e.operator, e.key_events.map((k) => `${k.kind}@${k.step}`).join(", "),
+      e.flags.filter((f) => !f.dismissed).map((f) => f.name).join(", ")]);
     tr.dataset.id = e.id;
     tr.onclick = () => openEpisode(e.id).catch((error) => { $("status").textContent = error.message; });
     return tr;
@@ -48,6 +49,9 @@ async function openEpisode(id) {
   $("v-summary").textContent = `${e.protocol}${e.miss_mode ? ` (${e.miss_mode} miss)` : ""} · ${e.status} · seed ${e.seed} · by ${e.operator} · simulator says `
     + `${e.success === null ? "n/a" : e.success ? "success" : "failure"}`
     + (e.operator_success === null ? "" : ` · operator said ${e.operator_success ? "success" : "failure"}`);
+  $("v-flags").replaceChildren(...e.flags.map((f) => Object.assign(document.createElement("li"), {
+    textContent: `${f.name}, steps ${f.start_step}-${f.end_step}: ${f.reason}${f.dismissed ? " (dismissed)" : ""}`,
+  })));
   const label = detail.label;
   $("v-label").textContent = !label ? "" : label.decided
     ? `Labelers: ${label.success ? "success" : "failure"} (${label.success_votes} of ${label.votes} votes for success, round ${label.round}).`
@@ -89,7 +93,14 @@ function drawTimeline() {
   const lo = Math.min(0, ...all), hi = Math.max(1, ...all);
   const y = (v) => H - PAD - (H - 2 * PAD) * (v - lo) / (hi - lo || 1);
   const line = (points, cls) => svg("polyline", { class: cls, points: points.map(([i, v]) => `${x(i)},${y(v)}`).join(" ") });
-  const parts = [line([[0, 0], ...shown.steps.map((s) => [s.index + 1, s.lift_fraction])], "lift")];
+  // step i runs from observation i to i + 1: a flag on steps a..b shades x(a)..x(b + 1)
+  const parts = shown.episode.flags.map((f) => {
+    const mark = svg("rect", { class: "flag", x: x(f.start_step), width: x(f.end_step + 1) - x(f.start_step),
+      y: PAD, height: H - 2 * PAD, "data-flag": f.name });
+    mark.append(svg("title", {}, `${f.name}, steps ${f.start_step}-${f.end_step}: ${f.reason}`));
+    return mark;
+  });
+  parts.push(line([[0, 0], ...shown.steps.map((s) => [s.index + 1, s.lift_fraction])], "lift"));
   shown.steps.forEach((s, i) => {
     const before = i ? shown.steps[i - 1].gripper_closed : false;
     if (s.gripper_closed !== before) parts.push(svg("line", { class: "toggle", x1: x(i + 1), x2: x(i + 1), y1: H - PAD, y2: H - PAD - 12 }));

@@ -37,6 +37,11 @@ class Physics:
         self._state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
 
     # -- robot -------------------------------------------------------------------------
+    @property
+    def pad_geoms(self) -> list[int]:
+        """The two finger pads' geom ids (what grips the cloth)."""
+        return sorted(self._pads)
+
     def ee_pos(self) -> np.ndarray:
         return self.data.site_xpos[self._tcp].copy()
 

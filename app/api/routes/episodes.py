@@ -11,11 +11,20 @@ from app.api.deps import DATASET_NAME, MAX_ID, READERS, USER_NAME, CurrentUser, 
 from app.api.schemas import EpisodeDetail, EpisodeLabel, EpisodeOut, EpisodeStatus, TrashIn
 from app.db import trash, votes
 from app.db.models import CAMERAS, PROTOCOLS, Episode
+from vbt_core.data.flags import FLAG_NAMES
 from vbt_core.protocols.events import KINDS as EVENT_KINDS
 from app.db.queries import (EpisodeFilter, count_episodes, episode_steps, frame_png, get_dataset, get_user,
                             list_episodes)
 
 router = APIRouter(prefix="/episodes", tags=["episodes"])
+VOTE_FLAGS = ("label_vs_sim",)  # they read the labelers' majority: for researchers and admins
+
+
+def _out(user, episode: Episode) -> EpisodeOut:
+    out = EpisodeOut.model_validate(episode)
+    if user.role not in READERS:
+        out.flags = [f for f in out.flags if f.name not in VOTE_FLAGS]
+    return out
 
 
 def _visible(user, episode: Episode) -> bool:
@@ -34,6 +43,7 @@ def episodes(session: SessionDep, user: CurrentUser, response: Response,
                                          description="in this dataset (its latest version)"),
              success: bool | None = Query(None, description="the simulator's verdict"),
              label: Literal["success", "failure", "undecided"] | None = Query(None, description="the labelers' majority"),
+             flag: Literal[*FLAG_NAMES] | None = Query(None, description="raising this quality flag, not dismissed"),
              newest_first: bool = Query(False, description="the newest episodes first (default: the oldest)"),
              page: PageDep = None):
     """A page of episodes (oldest first unless newest_first); the header X-Total-Count says how many match.
@@ -41,11 +51,11 @@ def episodes(session: SessionDep, user: CurrentUser, response: Response,
     if user.role == "labeler":
         raise HTTPException(status.HTTP_403_FORBIDDEN, "labelers see episodes only through the labeling queue")
     where = EpisodeFilter(protocol, [status_] if status_ else None, trashed, key_event=key_event, success=success,
-                          label=label)
+                          label=label, flag=flag)
     if user.role not in READERS:
-        if label is not None or dataset is not None:
-            raise HTTPException(status.HTTP_403_FORBIDDEN, "label, dataset: filters for researchers and admins "
-                                                           "(votes and datasets are theirs to see)")
+        if label is not None or dataset is not None or flag in VOTE_FLAGS:
+            raise HTTPException(status.HTTP_403_FORBIDDEN, "label, dataset, flag=label_vs_sim: filters for researchers "
+                                                           "and admins (votes and datasets are theirs to see)")
         where = replace(where, operator_id=user.id)
     if operator is not None:
         found = get_user(session, operator)
@@ -59,7 +69,8 @@ def episodes(session: SessionDep, user: CurrentUser, response: Response,
         except LookupError as error:
             raise HTTPException(status.HTTP_404_NOT_FOUND, str(error).strip("'\"")) from None
     response.headers["X-Total-Count"] = str(count_episodes(session, where))
-    return list_episodes(session, where=where, limit=page.limit, offset=page.offset, newest_first=newest_first)
+    return [_out(user, e) for e in list_episodes(session, where=where, limit=page.limit, offset=page.offset,
+                                                 newest_first=newest_first)]
 
 
 def _visible_episode(session, user, episode_id: int) -> Episode:
@@ -71,7 +82,7 @@ def _visible_episode(session, user, episode_id: int) -> Episode:
 
 @router.get("/{episode_id}", response_model=EpisodeOut)
 def episode(episode_id: DbId, session: SessionDep, user: CurrentUser):
-    return _visible_episode(session, user, episode_id)
+    return _out(user, _visible_episode(session, user, episode_id))
 
 
 @router.get("/{episode_id}/steps", response_model=EpisodeDetail)
@@ -79,7 +90,7 @@ def episode_detail(episode_id: DbId, session: SessionDep, user: CurrentUser) -> 
     """Every step, for the episode browser; the votes and label for researchers and admins."""
     found = _visible_episode(session, user, episode_id)
     label = votes.episode_label(session, episode_id) if user.role in READERS else None
-    return EpisodeDetail(episode=EpisodeOut.model_validate(found), steps=episode_steps(session, episode_id),
+    return EpisodeDetail(episode=_out(user, found), steps=episode_steps(session, episode_id),
                          label=None if label is None else EpisodeLabel.model_validate(label))
 
 

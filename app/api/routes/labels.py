@@ -14,6 +14,7 @@ from app.api.deps import (READERS, AdminUser, CurrentUser, DbId, LabelKey, PageD
 from app.api.schemas import (Disagreement, EpisodeLabel, FrameImages, LabelItem, LabelNext, LabelStats, ReopenIn,
                              Tally, VoteIn, VoteOut)
 from app.db import label_quality, label_queue, votes
+from app.db.flags import flag_episode
 from app.db.models import CAMERAS, User
 from app.settings import get_settings
 
@@ -89,6 +90,8 @@ def _voting(session: SessionDep, key: str, user: User, cast, success: bool) -> V
     except votes.Refused:
         session.rollback()
         raise HTTPException(status.HTTP_404_NOT_FOUND, NOT_OPEN) from None
+    if votes.episode_label(session, request.episode_id).decided:
+        flag_episode(session, request.episode_id)  # the majority against the simulator's verdict
     session.commit()
     return VoteOut(key=key, success=vote.success, tally=Tally(**votes.tally(session, user)))
 
@@ -118,6 +121,7 @@ def reopen(episode_id: DbId, body: ReopenIn, session: SessionDep, admin: AdminUs
     """Withdraw the episode's votes (kept in the audit trail) and queue it for three new ones."""
     with _rules():
         label = votes.reopen(session, episode_id, admin, body.reason)
+    flag_episode(session, episode_id)
     session.commit()
     return EpisodeLabel.model_validate(label)
 

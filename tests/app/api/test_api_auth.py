@@ -9,7 +9,10 @@ import urllib.parse
 
 import numpy as np
 
+from app.db.flags import flag_episode
 from app.db.migrate import open_store
+from app.db.models import LabelRequest, Vote
+from app.db.queries import get_or_create_user
 from app.db.recorder import EpisodeRecorder
 from tests.conftest import TEST_STORE
 from vbt_core.contract import Action
@@ -145,6 +148,27 @@ def test_operators_see_their_own_episodes_only(live_server):
     assert live_server.request("GET", f"/api/episodes/{episodes[0]['id']}", operator)[0] == 404
     assert live_server.request("GET", "/api/episodes?operator=op-c", operator)[1] == [], "no one else's by name"
     assert live_server.request("GET", "/api/episodes?operator=op-b", operator)[1] == seen
+
+
+def test_flags_filter_episodes_and_operators_never_see_the_ones_that_read_votes(live_server):
+    operator = live_server.add_user("op-f", "operator")
+    mine = record_for(live_server, "op-f")  # a VBT episode ended at once, failed: it conforms to nothing
+    sessions = open_store(live_server.database_url)
+    with sessions.begin() as session:  # three labelers call it a success, against the simulator
+        session.add(LabelRequest(episode_id=mine, num_votes=3))
+        session.add_all(Vote(episode_id=mine, labeler_id=get_or_create_user(session, f"lab-f{i}", "labeler").id,
+                             slot=i + 1, success=True) for i in range(3))
+        flag_episode(session, mine)
+    admin = live_server.admin_token
+    flagged = {e["id"]: [f["name"] for f in e["flags"]] for e in live_server.request("GET", "/api/episodes", admin)[1]}
+    assert flagged[mine] == ["conformance", "operator_vs_sim", "label_vs_sim"]
+    assert [f["name"] for f in live_server.request("GET", f"/api/episodes/{mine}", operator)[1]["flags"]] == \
+        ["conformance", "operator_vs_sim"], "the majority's flag is the researchers'"
+    assert [e["id"] for e in live_server.request("GET", "/api/episodes?flag=label_vs_sim", admin)[1]] == [mine]
+    assert live_server.request("GET", "/api/episodes?flag=label_vs_sim", operator)[0] == 403
+    assert [e["id"] for e in live_server.request("GET", "/api/episodes?flag=conformance", operator)[1]] == [mine]
+    assert live_server.request("GET", "/api/episodes?flag=idle", operator)[1] == []
+    assert live_server.request("GET", "/api/episodes?flag=wobble", admin)[0] == 422
 
 
 def test_by_default_only_labelers_vote(live_server):

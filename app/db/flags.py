@@ -1,0 +1,78 @@
+"""An episode's quality flags in the store: computed from its stored steps and frames when it
+is saved (app/db/recorder.py) or decided by its labelers (app/db/votes.py), and by
+`vbt flags backfill` for episodes stored before flags were (those with no `flagged_at`).
+
+A recomputation keeps each flag that is raised again as it was (a dismissed one stays
+dismissed) and removes those no longer raised."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+from sqlalchemy import delete, select, update
+from sqlalchemy.orm import Session, sessionmaker
+
+from app.db.models import Episode, EpisodeFlag, Frame, Step, utcnow
+from app.db.votes import majority_labels
+from vbt_core.data.flags import Trace, quality_flags
+
+log = logging.getLogger(__name__)
+
+
+def trace_of(session: Session, episode: Episode) -> Trace:
+    steps = session.execute(select(Step.dx, Step.dy, Step.dz, Step.gripper, Step.terminate, Step.info)
+                            .where(Step.episode_id == episode.id).order_by(Step.index)).mappings().all()
+    ee = session.execute(select(Frame.ee_x, Frame.ee_y, Frame.ee_z).where(Frame.episode_id == episode.id)
+                         .order_by(Frame.index)).all()
+    majority = majority_labels(session, [episode.id]).get(episode.id)
+    return Trace.from_rows(episode.protocol, steps, np.array(ee), episode.success, episode.operator_success, majority)
+
+
+def flag_episode(session: Session, episode_id: int) -> list[EpisodeFlag]:
+    """Compute the episode's flags now and store them; returns them in step order."""
+    episode = session.get(Episode, episode_id)
+    if episode is None or episode.status != "complete":
+        return []
+    found = quality_flags(trace_of(session, episode))
+    kept = {(f.name, f.start_step, f.end_step): f for f in session.scalars(
+        select(EpisodeFlag).where(EpisodeFlag.episode_id == episode_id))}
+    wanted = {(f.name, f.start, f.end): f for f in found}
+    gone = [row.id for key, row in kept.items() if key not in wanted]
+    if gone:
+        session.execute(delete(EpisodeFlag).where(EpisodeFlag.id.in_(gone)))
+    for key, flag in wanted.items():
+        if key in kept:
+            kept[key].reason = flag.reason[:255]
+        else:
+            session.add(EpisodeFlag(episode_id=episode_id, name=flag.name, start_step=flag.start,
+                                    end_step=flag.end, reason=flag.reason[:255]))
+    session.execute(update(Episode).where(Episode.id == episode_id).values(flagged_at=utcnow()))
+    session.flush()
+    return list(session.scalars(select(EpisodeFlag).where(EpisodeFlag.episode_id == episode_id)
+                                .order_by(EpisodeFlag.start_step, EpisodeFlag.id)))
+
+
+def flag_saved(sessions: sessionmaker[Session], episode_id: int) -> None:
+    """Flags for an episode just saved, in a transaction of their own: a failure here never
+    loses the episode (it stays unflagged, and `vbt flags backfill` picks it up)."""
+    try:
+        with sessions.begin() as session:
+            flag_episode(session, episode_id)
+    except Exception:  # noqa: BLE001 - logged; the episode is safe and the backfill retries it
+        log.exception("flags: episode %s saved but not flagged", episode_id)
+
+
+def backfill(sessions: sessionmaker[Session], everything: bool = False, on_episode=lambda done, total: None) -> int:
+    """Flag every complete episode not flagged yet (`everything`: all of them again), one
+    transaction each, so an interrupted backfill resumes where it stopped. Returns how many."""
+    with sessions() as session:
+        query = select(Episode.id).where(Episode.status == "complete")
+        if not everything:
+            query = query.where(Episode.flagged_at.is_(None))
+        ids = list(session.scalars(query.order_by(Episode.id)))
+    for i, episode_id in enumerate(ids):
+        with sessions.begin() as session:
+            flag_episode(session, episode_id)
+        on_episode(i + 1, len(ids))
+    return len(ids)

@@ -1,0 +1,101 @@
+"""A scripted operator that plays its protocol cleanly but for one injected defect, and says at
+which steps it put it: what the quality flags (vbt_core/data/flags.py) are tested against.
+
+    operator = PerturbingOperator(seed, "jitter")
+    runner.run("success", seed, operator.source("success", env))
+    operator.injected   # (first step, last step) of the defect
+
+Defects, each injected once after `after` clean steps (slip: at the first lift past 80%):
+- idle: 15 steps with no motion, the gripper as it was;
+- jitter: 8 steps of 3 cm moves along x, reversing every step;
+- chatter: the gripper toggled on 8 steps in a row;
+- edge_stall: a move to the workspace's +x bound, then 10 steps pushing past it;
+- slip: while the shirt is held past 80% lifted, the pads stop touching it for 12 steps of
+  rising 1 cm a step: the shirt falls from a closed gripper (a grip that fails, not the
+  operator).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+
+from vbt_core.data.flags import Trace
+from vbt_core.protocols.runner import EpisodeRunner
+from vbt_core.protocols.scripted import ScriptedOperator
+from vbt_core.sim import Action, ShirtGraspEnv
+
+DEFECTS = ("idle", "jitter", "chatter", "edge_stall", "slip")
+
+
+class PerturbingOperator(ScriptedOperator):
+    def __init__(self, seed: int, defect: str, after: int = 6, **kwargs):
+        if defect not in DEFECTS:
+            raise ValueError(f"defect: expected one of {', '.join(DEFECTS)}, got {defect!r}")
+        super().__init__(seed, **kwargs)
+        self.defect, self.after = defect, after
+        self.injected: tuple[int, int] | None = None
+
+    def actions(self, protocol: str, env: ShirtGraspEnv) -> Iterator[Action]:
+        clean = super().actions(protocol, env)
+        step = 0
+        for action in clean:
+            if self.injected is None and self._due(env, step):
+                for injected in self._defect(env):
+                    first = step if self.injected is None else self.injected[0]
+                    self.injected = (first, step)
+                    yield injected
+                    step += 1
+            yield action
+            step += 1
+
+    def _due(self, env: ShirtGraspEnv, step: int) -> bool:
+        if self.defect == "slip":
+            return self.gripper == 1 and env.privileged()["lift_fraction"] > 0.8
+        return step >= self.after
+
+    def _defect(self, env: ShirtGraspEnv) -> Iterator[Action]:
+        g = self.gripper
+        if self.defect == "idle":
+            yield from (Action(gripper=g) for _ in range(15))
+        elif self.defect == "jitter":
+            yield from (Action(dx=0.03 * (-1) ** i, gripper=g) for i in range(8))
+        elif self.defect == "chatter":
+            yield from (Action(gripper=(1 - g) if i % 2 == 0 else g) for i in range(8))
+        elif self.defect == "edge_stall":
+            edge = np.asarray(env.target, dtype=float).copy()
+            edge[0] = env.config.workspace_high[0]
+            for action in self.move(env, edge, max_steps=15):
+                yield action
+            yield from (Action(dx=0.03, gripper=g) for _ in range(10))
+        else:
+            yield from self._slip(env)
+
+    def _slip(self, env: ShirtGraspEnv) -> Iterator[Action]:
+        """The pads stop colliding, so nothing holds the cloth. Frictionless pads, or fingers
+        opened under a closed command, were tried first: the cloth pinched between the pads
+        stayed lifted either way (its vertices are caught by the pads' geometry)."""
+        model, pads = env.physics.model, env.physics.pad_geoms
+        saved = model.geom_contype[pads].copy(), model.geom_conaffinity[pads].copy()
+        model.geom_contype[pads] = model.geom_conaffinity[pads] = 0
+        try:
+            yield from (Action(dz=0.01, gripper=1) for _ in range(12))
+        finally:
+            model.geom_contype[pads], model.geom_conaffinity[pads] = saved
+
+def play(env: ShirtGraspEnv, protocol: str, seed: int, defect: str | None = None) -> tuple[Trace, tuple[int, int] | None]:
+    """One episode of `protocol` in scene `seed`, clean (defect None) or with `defect`, as the
+    flags read it from the store; and the steps the defect was injected at."""
+    operator = ScriptedOperator(seed) if defect is None else PerturbingOperator(seed, defect)
+    runner = EpisodeRunner(env)
+    ee, actions, infos = [runner.start(protocol, seed)["ee_pos"]], [], []
+    stream = operator.source(protocol, env)
+    while not env.done:
+        record = runner.step(stream(runner.observation))
+        ee.append(record.observation["ee_pos"])
+        actions.append(record.action.to_array())
+        infos.append(record.info)
+    result = runner.result()
+    return Trace(protocol, np.array(actions, dtype=float), np.array(ee), infos, result.success,
+                 operator_success=result.success), getattr(operator, "injected", None)
