@@ -165,6 +165,11 @@ class TrashIn(Body):
         description="why it goes to the trash (kept in the audit trail)")
 
 
+class DismissIn(Body):
+    note: Annotated[str, StringConstraints(strip_whitespace=True, max_length=255)] = Field(
+        "", description="why the episode is kept (kept in the audit trail)")
+
+
 class DatasetRequest(Body):
     """How to draw a dataset (`POST /datasets/preview` shows what it would hold)."""
     mix: dict[Protocol, Annotated[float, Field(gt=0, le=1)]] = Field(

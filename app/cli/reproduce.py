@@ -59,7 +59,7 @@ def reproduce(args: argparse.Namespace) -> int:
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("reproduce", help="run the paper's study in simulation, end to end")
     parser.add_argument("--scale", choices=list(SCALES), default="small",
-                        help="smoke: minutes, a check of the pipeline; small: about 95 minutes on 2 "
+                        help="smoke: minutes, a check of the pipeline; small: about 105 minutes on 2 "
                              "cores; paper: the paper's sizes, for a GPU")
     parser.add_argument("--seeds", type=int, default=None, help="training seeds of every model (default: the scale's, more for the models Table 1's claims compare)")
     parser.add_argument("--seed", type=int, default=0, help="the study's seed (datasets, training, A/B)")

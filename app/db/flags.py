@@ -3,19 +3,22 @@ is saved (app/db/recorder.py) or decided by its labelers (app/db/votes.py), and 
 `vbt flags backfill` for episodes stored before flags were (those with no `flagged_at`).
 
 A recomputation keeps each flag that is raised again as it was (a dismissed one stays
-dismissed) and removes those no longer raised."""
+dismissed) and removes those no longer raised. A/B rollouts (protocol `evaluation`) are not
+flagged: they are a policy's, not data a person collected, and would fill the review queue."""
 
 from __future__ import annotations
 
 import logging
 
 import numpy as np
-from sqlalchemy import delete, select, update
-from sqlalchemy.orm import Session, sessionmaker
+from sqlalchemy import delete, func, select, update
+from sqlalchemy.orm import Session, selectinload, sessionmaker
 
-from app.db.models import Episode, EpisodeFlag, Frame, Step, utcnow
+from app.db import audit
+from app.db.models import Episode, EpisodeFlag, Frame, Step, User, utcnow
 from app.db.votes import majority_labels
 from vbt_core.data.flags import Trace, quality_flags
+from vbt_core.protocols import COLLECTION_PROTOCOLS
 
 log = logging.getLogger(__name__)
 
@@ -34,7 +37,7 @@ def flag_episode(session: Session, episode_id: int) -> list[EpisodeFlag]:
     episode = session.get(Episode, episode_id)
     if episode is None or episode.status != "complete":
         return []
-    found = quality_flags(trace_of(session, episode))
+    found = quality_flags(trace_of(session, episode)) if episode.protocol in COLLECTION_PROTOCOLS else []
     kept = {(f.name, f.start_step, f.end_step): f for f in session.scalars(
         select(EpisodeFlag).where(EpisodeFlag.episode_id == episode_id))}
     wanted = {(f.name, f.start, f.end): f for f in found}
@@ -51,6 +54,34 @@ def flag_episode(session: Session, episode_id: int) -> list[EpisodeFlag]:
     session.flush()
     return list(session.scalars(select(EpisodeFlag).where(EpisodeFlag.episode_id == episode_id)
                                 .order_by(EpisodeFlag.start_step, EpisodeFlag.id)))
+
+
+def dismiss(session: Session, episode_id: int, by: User | None, note: str = "") -> list[str]:
+    """A reviewer keeps the episode: its open flags dismissed, audited. Returns their names;
+    LookupError if the episode has none open."""
+    names = list(session.scalars(update(EpisodeFlag).where(EpisodeFlag.episode_id == episode_id,
+                                                           EpisodeFlag.dismissed_at.is_(None))
+                                 .values(dismissed_at=utcnow(), dismissed_by=None if by is None else by.id)
+                                 .returning(EpisodeFlag.name)))
+    if not names:
+        raise LookupError(f"episode {episode_id}: no open flags")
+    audit.record(session, by, "flags_dismissed", f"episode {episode_id}", flags=sorted(names), note=note)
+    return names
+
+
+def review_queue(session: Session, limit: int, offset: int = 0) -> tuple[int, list[Episode]]:
+    """Episodes out of the trash with open flags, worst first: the most open flags, then the
+    longest flagged stretch, then the oldest. (total, the page)."""
+    open_flags = (select(EpisodeFlag.episode_id, func.count().label("flags"),
+                         func.max(EpisodeFlag.end_step - EpisodeFlag.start_step).label("longest"))
+                  .where(EpisodeFlag.dismissed_at.is_(None)).group_by(EpisodeFlag.episode_id).subquery())
+    base = (select(Episode).join(open_flags, open_flags.c.episode_id == Episode.id)
+            .where(Episode.trashed_at.is_(None)))
+    total = session.scalar(select(func.count()).select_from(base.subquery()))
+    page = session.scalars(base.options(selectinload(Episode.flags), selectinload(Episode.key_events))
+                           .order_by(open_flags.c.flags.desc(), open_flags.c.longest.desc(), Episode.id)
+                           .limit(limit).offset(offset))
+    return total, list(page)
 
 
 def flag_saved(sessions: sessionmaker[Session], episode_id: int) -> None:

@@ -320,7 +320,7 @@ class VoteEvent(Base):
 
 
 AUDIT_ACTIONS = ("user_created", "token_rotated", "token_revoked", "label_reopened", "job_cancelled",
-                 "episode_trashed", "episode_restored", "trash_emptied")
+                 "episode_trashed", "episode_restored", "trash_emptied", "flags_dismissed")
 
 
 class AuditEvent(Base):

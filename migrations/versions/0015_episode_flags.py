@@ -1,5 +1,6 @@
 """episode_flags, episodes.flagged_at: quality flags on every episode (what to look at, its
-steps and why), computed when an episode is saved and by `vbt flags backfill`
+steps and why), computed when an episode is saved and by `vbt flags backfill`; the audit
+action flags_dismissed (a reviewer kept a flagged episode)
 
 Revision ID: 0015
 Revises: 0014
@@ -16,11 +17,20 @@ down_revision = "0014"
 branch_labels = None
 depends_on = None
 
+AUDIT_ACTIONS = ("user_created", "token_rotated", "token_revoked", "label_reopened", "job_cancelled",
+                 "episode_trashed", "episode_restored", "trash_emptied")
 NAMES = ("idle", "jitter", "chatter", "slip", "edge_stall", "timeout", "conformance", "operator_vs_sim",
          "label_vs_sim")
 
 
+def _audit_actions(actions: tuple[str, ...]) -> None:
+    with op.batch_alter_table("audit_events") as batch:
+        batch.drop_constraint(op.f("ck_audit_events_action"), type_="check")
+        batch.create_check_constraint("action", "action IN (" + ", ".join(f"'{a}'" for a in actions) + ")")
+
+
 def upgrade() -> None:
+    _audit_actions((*AUDIT_ACTIONS, "flags_dismissed"))
     with op.batch_alter_table("episodes") as batch:
         batch.add_column(sa.Column("flagged_at", sa.DateTime(timezone=True), nullable=True))
     op.create_table(
@@ -51,3 +61,5 @@ def downgrade() -> None:
     op.drop_table("episode_flags")
     with op.batch_alter_table("episodes") as batch:
         batch.drop_column("flagged_at")
+    op.execute("DELETE FROM audit_events WHERE action = 'flags_dismissed'")
+    _audit_actions(AUDIT_ACTIONS)

@@ -11,6 +11,11 @@ async function showHome(me) {
   }
   curator = me.role === "researcher" || me.role === "admin";
   $("curation").hidden = !curator;
+  if (curator) {
+    const { total } = await apiPage("/review?limit=1");
+    $("review-waiting").hidden = false;
+    $("review-waiting").textContent = `${total} flagged episode(s) wait for review.`;
+  }
   if (me.role !== "labeler") await showEpisodes();
   else $("episodes").hidden = true;
 }

@@ -48,8 +48,9 @@ class Thresholds:
     chatter_toggles: int = 5
     chatter_window: int = 6
     # Slip: while the gripper is held closed, the lift falls 0.3 below the 0.5 it had
-    # reached, with the tool no more than 2 cm lower than at that peak (lowering the shirt on
-    # purpose is not a slip).
+    # reached and the pads no longer hold cloth, with the tool no more than 2 cm lower than at
+    # that peak (lowering the shirt on purpose is not a slip; nor is cloth that drapes back
+    # onto the table while still pinched, as a clean play's drag did).
     slip_peak: float = 0.5
     slip_drop: float = 0.3
     slip_descent_m: float = 0.02
@@ -98,6 +99,11 @@ class Trace:
     @property
     def lift(self) -> np.ndarray:
         return self._info("lift_fraction").astype(float)
+
+    @property
+    def grasped(self) -> np.ndarray:
+        """The pads held cloth after each step."""
+        return self._info("grasped", False).astype(bool)
 
     @property
     def ee_clipped(self) -> np.ndarray:
@@ -170,14 +176,15 @@ def chatter(trace: Trace, t: Thresholds = THRESHOLDS) -> list[Flag]:
 
 def slip(trace: Trace, t: Thresholds = THRESHOLDS) -> list[Flag]:
     found, lift, z = [], trace.lift, trace.ee[1:, 2]
+    held = trace.grasped
     for a, b in _runs(trace.actions[:, 3] > 0.5, 2):
         peak = a
         for i in range(a, b + 1):
             peak = i if lift[i] > lift[peak] else peak
-            if (lift[peak] >= t.slip_peak and lift[peak] - lift[i] >= t.slip_drop
+            if (lift[peak] >= t.slip_peak and lift[peak] - lift[i] >= t.slip_drop and not held[i]
                     and z[peak] - z[i] <= t.slip_descent_m):
-                found.append(Flag("slip", peak, i, f"the lift fell from {lift[peak]:.0%} to {lift[i]:.0%} "
-                                                   "with the gripper closed and the tool not lowered"))
+                found.append(Flag("slip", peak, i, f"the lift fell from {lift[peak]:.0%} to {lift[i]:.0%} and the "
+                                                   "pads lost the cloth, the gripper closed and the tool not lowered"))
                 break
     return found
 

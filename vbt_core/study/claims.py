@@ -113,16 +113,19 @@ def overfit_claim(histograms: dict[str, dict], overfits: str, generalises: str, 
 
 def power_line(table: dict[str, dict]) -> str:
     """How many seeds a model would need for the paper's +13 points, given this study's spread
-    of seed rates (each model's seed variance, averaged over the models with two seeds or more)."""
+    of seed rates (each model's seed variance, averaged over the models with two seeds or more),
+    against the fewest seeds of a model Table 1's claims compare."""
     spread = [np.var(rates, ddof=1) for rates in map(seed_rates, table.values()) if len(rates) >= 2]
     if not spread:
         return ("Power: no model has two seeds, so the seed-to-seed spread of success rates is unknown, "
                 f"and so are the seeds the paper's +{PAPER_DIFFERENCE * 100:.0f} points would need.")
     sd = float(np.sqrt(np.mean(spread)))
-    needed, have = seeds_needed(sd, PAPER_DIFFERENCE), min(len(row["seeds"]) for row in table.values())
+    compared = {m for better, worse, _ in RATE_CLAIMS for m in (better, worse)} & set(table) or set(table)
+    needed, have = seeds_needed(sd, PAPER_DIFFERENCE), min(len(table[m]["seeds"]) for m in compared)
     return (f"Power: a seed's success rate has a seed-to-seed standard deviation of {sd * 100:.0f} points "
             f"(pooled over {len(spread)} models); calling the paper's +{PAPER_DIFFERENCE * 100:.0f} points at 80% "
-            f"power (two-sided 5%) needs {needed} seeds per model, and this study has {have}: "
+            f"power (two-sided 5%) needs {needed} seeds per model, and this study has {have} of each model "
+            "Table 1's claims compare: "
             + ("enough." if have >= needed else "too few."))
 
 

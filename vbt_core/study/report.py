@@ -106,6 +106,8 @@ def write_report(out: Path, results: dict, claims: list[dict], figures: dict[str
     lines += [*_figure("Fig. 6", figures, "histograms"), "## Time per stage", "",
               "| stage | seconds |", "|---|---|"]
     lines += [f"| {stage} | {seconds:.0f} |" for stage, seconds in results["timings"].items()]
+    total = sum(results["timings"].values())
+    lines += [f"| all stages | {total:.0f} ({total / 60:.1f} minutes) |"]
     lines += ["", "The numbers behind every figure are in `results.json` beside this file.", ""]
     path = out / "REPORT.md"
     path.write_text("\n".join(lines))

@@ -124,7 +124,11 @@ def test_seeds_needed_and_the_power_line():
     table = {"vbt/iql": row((24, 30), (18, 30)), "success/bc": row((21, 30), (15, 30)), "vbt/bc": row((20, 30),)}
     line = power_line(table)  # each two-seed model's seed variance is 0.02: sd 0.141 over 2 models
     assert "standard deviation of 14 points (pooled over 2 models)" in line
-    assert line.endswith("needs 19 seeds per model, and this study has 1: too few.")  # 18.56 rounded up
+    assert line.endswith("needs 19 seeds per model, and this study has 1 of each model Table 1's claims compare: "
+                         "too few.")  # 18.56 rounded up
+    table["vbt/bc"] = row((20, 30), (20, 30))
+    table["play-success/iql"] = row((20, 30),)  # a model no claim compares: its one seed is not the count
+    assert "this study has 2 of each model" in power_line(table)
     assert "no model has two seeds" in power_line({"vbt/iql": row((24, 30))})
 
 
