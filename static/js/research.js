@@ -5,6 +5,9 @@ import { $, api, image, login, row, setImage, svg } from "./api.js";
 import { showDatasets } from "./datasets.js";
 import uPlot from "/vendor/uplot/uPlot.esm.js";
 
+// A study's seeds: one count for every model, or (null) the scale's own, more for Table 1's models.
+const seedsOf = (seeds) => (seeds === null || seeds === undefined ? "the scale's seeds" : `${seeds} seed(s)`);
+
 const COLORS = ["#c0392b", "#2471a3", "#229954", "#7d3c98", "#d68910", "#17a589"];
 const KEY_KINDS = ["missed_grasp", "recovery_open", "successful_grasp"];
 const fmt = (s) => (s.mean === null ? "n/a" : `${s.mean.toFixed(3)} ± ${s.se === null ? "n/a" : s.se.toFixed(3)} (n=${s.n})`);
@@ -31,7 +34,7 @@ async function refreshJobs() {
   const jobs = await api("/jobs");
   $("job-rows").replaceChildren(...jobs.map((job) => {
     const what = job.kind === "train" ? `${job.params.config.algo} on ${job.params.dataset} (${job.params.config.steps} steps)`
-      : job.kind === "reproduce" ? `the paper's study, scale ${job.params.scale}, ${job.params.seeds} seed(s)`
+      : job.kind === "reproduce" ? `the paper's study, scale ${job.params.scale}, ${seedsOf(job.params.seeds)}`
       : `${job.params.episodes} episodes, checkpoints ${job.params.checkpoint_ids.join(", ")}`;
     const tr = row([job.id, job.kind, what, job.status, "", job.error]);
     tr.dataset.job = job.id;
@@ -274,7 +277,7 @@ async function showStudy(jobId) {
   studied = jobId;
   const [job, study] = await Promise.all([api(`/jobs/${jobId}`), api(`/jobs/${jobId}/study`)]);
   const stages = (job.metrics || []).map((s) => `${s.stage} ${(100 * s.share).toFixed(0)}%: ${s.message}`);
-  $("study-status").textContent = `Study of job ${jobId} (scale ${study.scale}, ${study.seeds} seed(s)), ${job.status}; `
+  $("study-status").textContent = `Study of job ${jobId} (scale ${study.scale}, ${seedsOf(study.seeds)}), ${job.status}; `
     + `stages done: ${study.done.join(", ") || "none"}. ${stages.at(-1) || ""}${job.error ? ` Error: ${job.error}` : ""}`;
   $("study-claims").replaceChildren(...study.claims.map((c) => {
     const item = document.createElement("li");
