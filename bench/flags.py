@@ -18,10 +18,9 @@ import time
 
 from vbt_core.data.flags import MOTION_FLAGS, quality_flags
 from vbt_core.protocols import COLLECTION_PROTOCOLS
-from vbt_core.protocols.perturbed import DEFECTS, play
+from vbt_core.protocols.perturbed import DEFECTS, SLACK, play
 from vbt_core.sim import ShirtGraspEnv, SimConfig
 
-SLACK = 3  # steps: a flag may start on the clean pause before a defect, or run into a toggle after it
 PROTOCOLS_OF = {defect: ("success", "vbt") if defect == "slip" else tuple(COLLECTION_PROTOCOLS) for defect in DEFECTS}
 
 

@@ -10,12 +10,12 @@ from __future__ import annotations
 
 import logging
 
-import numpy as np
 from sqlalchemy import delete, func, select, update
 from sqlalchemy.orm import Session, selectinload, sessionmaker
 
 from app.db import audit
-from app.db.models import Episode, EpisodeFlag, Frame, Step, User, utcnow
+from app.db.models import Episode, EpisodeFlag, User, utcnow
+from app.db.stored_steps import first_ee, past_steps
 from app.db.votes import majority_labels
 from vbt_core.data.flags import Trace, quality_flags
 from vbt_core.protocols import COLLECTION_PROTOCOLS
@@ -24,12 +24,9 @@ log = logging.getLogger(__name__)
 
 
 def trace_of(session: Session, episode: Episode) -> Trace:
-    steps = session.execute(select(Step.dx, Step.dy, Step.dz, Step.gripper, Step.terminate, Step.info)
-                            .where(Step.episode_id == episode.id).order_by(Step.index)).mappings().all()
-    ee = session.execute(select(Frame.ee_x, Frame.ee_y, Frame.ee_z).where(Frame.episode_id == episode.id)
-                         .order_by(Frame.index)).all()
     majority = majority_labels(session, [episode.id]).get(episode.id)
-    return Trace.from_rows(episode.protocol, steps, np.array(ee), episode.success, episode.operator_success, majority)
+    return Trace.from_steps(episode.protocol, first_ee(session, episode.id), past_steps(session, episode.id),
+                            episode.success, episode.operator_success, majority)
 
 
 def flag_episode(session: Session, episode_id: int) -> list[EpisodeFlag]:

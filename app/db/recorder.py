@@ -26,7 +26,8 @@ from app.db.flags import flag_saved
 from app.db.interrupted import mark_interrupted
 from app.db.models import FINISHED_STATUSES, PROTOCOLS, Episode, Frame, KeyEvent, Step, utcnow
 from app.db.queries import get_or_create_user
-from vbt_core.contract import ACTION_FIELDS, EnvSpec
+from app.db.stored_steps import past_steps
+from vbt_core.contract import EnvSpec
 from vbt_core.data.codec import decode_physics, encode_physics, encode_png
 from vbt_core.protocols.runner import EpisodeResult, PastStep, StepRecord
 
@@ -202,15 +203,10 @@ class EpisodeRecorder:
                                     .execution_options(synchronize_session=False)).rowcount
             if taken != 1:
                 raise ValueError(f"episode {episode_id}: another tab resumed it first")
-            rows = session.execute(
-                select(Step.dx, Step.dy, Step.dz, Step.gripper, Step.terminate, Step.info,
-                       Frame.ee_x, Frame.ee_y, Frame.ee_z)
-                .join(Frame, (Frame.episode_id == Step.episode_id) & (Frame.index == Step.index + 1))
-                .where(Step.episode_id == episode_id).order_by(Step.index)).all()
+            steps = past_steps(session, episode_id)
             last = session.scalar(select(Step.physics).where(Step.episode_id == episode_id)
                                   .order_by(Step.index.desc()).limit(1))
             protocol, seed, config = episode.protocol, episode.seed, episode.sim_config
-        steps = [PastStep(dict(zip(ACTION_FIELDS, row[:5])), np.array(row[6:9]), row[5]) for row in rows]
         self.episode_id, self.num_steps, self._ended, self._token = episode_id, len(steps), False, token
         self._spec = EnvSpec.of(config)
         return ResumedEpisode(protocol, seed, steps, None if last is None else decode_physics(last))

@@ -114,11 +114,13 @@ class Trace:
         return bool(self.num_steps and self.actions[-1, 4] > 0.5)
 
     @classmethod
-    def from_rows(cls, protocol: str, steps: Sequence[Mapping], ee: np.ndarray, success: bool | None,
-                  operator_success: bool | None = None, majority: bool | None = None) -> Trace:
-        """From stored step rows (dx .. terminate and their `info`) and the frames' tool positions."""
-        actions = np.array([[s[k] for k in ACTION_FIELDS] for s in steps], dtype=float).reshape(-1, 5)
-        return cls(protocol, actions, np.asarray(ee, dtype=float).reshape(-1, 3), [s["info"] for s in steps],
+    def from_steps(cls, protocol: str, first_ee, steps: Sequence, success: bool | None,
+                   operator_success: bool | None = None, majority: bool | None = None) -> Trace:
+        """From the tool's first position and each step's `action` (a mapping or an Action),
+        `ee_pos` after it and `info`: a stored PastStep or a live StepRecord's fields."""
+        actions = [s.action.to_dict() if hasattr(s.action, "to_dict") else s.action for s in steps]
+        return cls(protocol, np.array([[a[k] for k in ACTION_FIELDS] for a in actions], dtype=float).reshape(-1, 5),
+                   np.array([first_ee, *(s.ee_pos for s in steps)], dtype=float), [s.info for s in steps],
                    success, operator_success, majority)
 
 

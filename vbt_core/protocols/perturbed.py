@@ -22,11 +22,12 @@ from collections.abc import Iterator
 import numpy as np
 
 from vbt_core.data.flags import Trace
-from vbt_core.protocols.runner import EpisodeRunner
+from vbt_core.protocols.runner import EpisodeRunner, PastStep
 from vbt_core.protocols.scripted import ScriptedOperator
 from vbt_core.sim import Action, ShirtGraspEnv
 
 DEFECTS = ("idle", "jitter", "chatter", "edge_stall", "slip")
+SLACK = 3  # steps a flag may reach past its injection: the clean pause before it, a toggle after
 
 
 class PerturbingOperator(ScriptedOperator):
@@ -84,18 +85,22 @@ class PerturbingOperator(ScriptedOperator):
         finally:
             model.geom_contype[pads], model.geom_conaffinity[pads] = saved
 
+class _Kept:
+    """A sink that keeps the first observation and every step record."""
+
+    def start(self, protocol, seed, sim_config, observation):
+        self.first, self.steps = observation, []
+
+    def record(self, step):
+        self.steps.append(step)
+
+
 def play(env: ShirtGraspEnv, protocol: str, seed: int, defect: str | None = None) -> tuple[Trace, tuple[int, int] | None]:
     """One episode of `protocol` in scene `seed`, clean (defect None) or with `defect`, as the
     flags read it from the store; and the steps the defect was injected at."""
     operator = ScriptedOperator(seed) if defect is None else PerturbingOperator(seed, defect)
-    runner = EpisodeRunner(env)
-    ee, actions, infos = [runner.start(protocol, seed)["ee_pos"]], [], []
-    stream = operator.source(protocol, env)
-    while not env.done:
-        record = runner.step(stream(runner.observation))
-        ee.append(record.observation["ee_pos"])
-        actions.append(record.action.to_array())
-        infos.append(record.info)
-    result = runner.result()
-    return Trace(protocol, np.array(actions, dtype=float), np.array(ee), infos, result.success,
-                 operator_success=result.success), getattr(operator, "injected", None)
+    kept = _Kept()
+    result = EpisodeRunner(env, kept).run(protocol, seed, operator.source(protocol, env))
+    steps = [PastStep(r.action, r.observation["ee_pos"], r.info) for r in kept.steps]
+    return (Trace.from_steps(protocol, kept.first["ee_pos"], steps, result.success, operator_success=result.success),
+            getattr(operator, "injected", None))

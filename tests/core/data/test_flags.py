@@ -7,10 +7,9 @@ import pytest
 
 from vbt_core.data.flags import MOTION_FLAGS, Trace, episode_flags, quality_flags
 from vbt_core.protocols import COLLECTION_PROTOCOLS
-from vbt_core.protocols.perturbed import DEFECTS, PerturbingOperator, play
+from vbt_core.protocols.perturbed import DEFECTS, SLACK, PerturbingOperator, play
 from vbt_core.sim import ShirtGraspEnv, SimConfig
 
-SLACK = 3  # bench/flags.py's: a flag may take in the clean pause before or the toggle after
 
 
 @pytest.fixture(scope="module")
