@@ -70,10 +70,15 @@ def press(page, live_server, episode_id, key, times=1):
         wait_for(lambda: rows(live_server, "SELECT num_steps FROM episodes WHERE id = ?", episode_id)[0][0] > before)
 
 
-def start_recording(new_page, live_server, operator):
-    """A new operator logs in and presses Start: (page, id of the episode being recorded)."""
+def start_recording(new_page, live_server, operator, scene=0):
+    """A new operator logs in, draws scene `scene` (login draws a random one, where the key
+    walks below might not miss or might not grasp) and presses Start: (page, id of the
+    episode being recorded)."""
     page = open_cockpit(new_page, live_server, live_server.add_user(operator, "operator"))
     page.get_by_text("Logged in as").wait_for()
+    field(page, "Seed").fill(str(scene))
+    page.get_by_role("button", name="New scene").click()
+    page.get_by_text(f"New scene {scene}.").wait_for()
     page.get_by_role("button", name="Start").click()
     episode_id = wait_for(lambda: rows(live_server, "SELECT e.id FROM episodes e JOIN users u ON u.id = e.operator_id "
                                                     "WHERE u.name = ? AND e.status = 'recording'", operator))[0][0]
