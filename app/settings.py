@@ -35,6 +35,9 @@ class Settings(BaseSettings):
     operators_vote: bool = False
     # The side every frame a labeler sees is resampled to, whatever camera size recorded it.
     label_frame_size: int = Field(96, ge=16, le=512)
+    # Votes go first where the newest success model is least sure (app/db/success_models.py:
+    # in certainty bands, each labeler's own random order within a band); off: random order.
+    label_queue_uncertainty_first: bool = True
     # The largest request body the API reads (bytes): larger ones are refused with 413 before
     # a byte of them is read or a token checked (app/api/body_limit.py). Every body is small
     # JSON; the largest a route needs (a dataset's mix, a job's params) is a few kilobytes.

@@ -389,6 +389,38 @@ class LabelStats(BaseModel):
     labelers: list[LabelerStats]
 
 
+class CalibrationBin(BaseModel):
+    low: float
+    high: float
+    n: int = Field(description="held-out decided episodes whose P(success) falls in [low, high)")
+    predicted: float = Field(description="their mean P(success)")
+    observed: float = Field(description="the share of them that succeeded (by the majority, or the simulator)")
+
+
+class SuccessModelOut(BaseModel):
+    """The newest success model, measured out of fold: each decided episode predicted by the
+    fold that never saw its label."""
+    id: int
+    job_id: int | None
+    created_at: UTCDatetime
+    trained_on: int = Field(description="decided episodes, over every fold")
+    successes: int = Field(description="of them, decided success")
+    accuracy_vs_majority: float | None
+    accuracy_vs_simulator: float | None
+    simulator_compared: int
+    majority_vs_simulator: float | None = Field(description="the labelers' own accuracy on the same episodes")
+    calibration_vs_majority: list[CalibrationBin]
+    calibration_vs_simulator: list[CalibrationBin]
+    predicted: int = Field(description="undecided episodes given a prediction (the queue orders by it)")
+    confident_disagreements: int = Field(description="decided episodes flagged model_vs_label")
+    confident: float = Field(description="a prediction this sure of the other outcome raises model_vs_label")
+
+
+class SuccessModelStatus(BaseModel):
+    model: SuccessModelOut | None = Field(description="null until a success job has finished")
+    uncertainty_first: bool = Field(description="whether the labeling queue orders by it (VBT_LABEL_QUEUE_UNCERTAINTY_FIRST)")
+
+
 class LabelerVote(BaseModel):
     labeler: str
     success: bool
@@ -458,7 +490,14 @@ class BranchJobIn(Body):
     action: StepAction | None = Field(None, description="the first action; default the stored one")
 
 
-JobIn = Annotated[TrainJobIn | EvaluateJobIn | ReproduceJobIn | BranchJobIn, Field(discriminator="kind")]
+class SuccessJobIn(Body):
+    """Train the success model on the decided majority labels (it orders the labeling queue)."""
+    kind: Literal["success"]
+    steps: int = Field(300, ge=1, le=100_000, description="gradient steps per fold")
+    seed: int = Field(0, ge=0, le=2**31 - 1)
+
+
+JobIn = Annotated[TrainJobIn | EvaluateJobIn | ReproduceJobIn | BranchJobIn | SuccessJobIn, Field(discriminator="kind")]
 
 
 class QGrid(BaseModel):

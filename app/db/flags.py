@@ -1,6 +1,7 @@
 """An episode's quality flags in the store: computed from its stored steps and frames when it
-is saved (app/db/recorder.py) or decided by its labelers (app/db/votes.py), and by
-`vbt flags backfill` for episodes stored before flags were (those with no `flagged_at`).
+is saved (app/db/recorder.py), decided by its labelers (app/db/votes.py) or predicted by a new
+success model (app/services/success.py), and by `vbt flags backfill` for episodes stored
+before flags were (those with no `flagged_at`).
 
 A recomputation keeps each flag that is raised again as it was (a dismissed one stays
 dismissed) and removes those no longer raised. A/B rollouts (protocol `evaluation`) are not
@@ -16,6 +17,7 @@ from sqlalchemy.orm import Session, selectinload, sessionmaker
 from app.db import audit
 from app.db.models import Episode, EpisodeFlag, User, utcnow
 from app.db.stored_steps import first_ee, past_steps
+from app.db.success_models import predictions
 from app.db.votes import majority_labels
 from vbt_core.data.flags import Trace, quality_flags
 from vbt_core.protocols import COLLECTION_PROTOCOLS
@@ -26,7 +28,8 @@ log = logging.getLogger(__name__)
 def trace_of(session: Session, episode: Episode) -> Trace:
     majority = majority_labels(session, [episode.id]).get(episode.id)
     return Trace.from_steps(episode.protocol, first_ee(session, episode.id), past_steps(session, episode.id),
-                            episode.success, episode.operator_success, majority)
+                            episode.success, episode.operator_success, majority,
+                            predictions(session, [episode.id]).get(episode.id))
 
 
 def flag_episode(session: Session, episode_id: int) -> list[EpisodeFlag]:

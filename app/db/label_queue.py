@@ -8,7 +8,9 @@ other key are refused. Every frame they see goes through one decode, resize and 
 to one size, stored uncompressed (so every frame's PNG has the same length: no byte of it
 tells the size or encoder it was recorded with), and there are always RECENT_FRAMES frames
 before the final one (a short episode's first frame repeats), so neither the bytes nor the
-count tells how an episode was made. Callers commit.
+count tells how an episode was made. With a success model, items it is least sure of come
+first, in coarse bands that say nothing of which way it leans (app/db/success_models.py).
+Callers commit.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from sqlalchemy.orm import Session
 
 from app.db.models import CAMERAS, VOTES_PER_EPISODE, Episode, LabelLease, LabelRequest, User, Vote
 from app.db.queries import frame_png
+from app.db.success_models import certainty_band, predictions
 
 QUEUED_STATUSES = ("complete",)
 RECENT_FRAMES = 4  # frames before the final one that a labeler may ask to see
@@ -74,16 +77,20 @@ def _rank(user: User, key: str) -> bytes:
     return hashlib.blake2b(f"{user.id}:{key}".encode(), digest_size=8).digest()
 
 
-def next_request(session: Session, user: User, skip: Sequence[str] = ()) -> LabelRequest | None:
+def next_request(session: Session, user: User, skip: Sequence[str] = (),
+                 uncertainty_first: bool = False) -> LabelRequest | None:
     """The first request in `user`'s order that is open to them, leaving out the keys in
-    `skip` (at most MAX_SKIPS), leased to them."""
+    `skip` (at most MAX_SKIPS), leased to them. With `uncertainty_first`, the order is the
+    newest success model's certainty band first (least sure first), then `user`'s own."""
     if len(skip) > MAX_SKIPS:
         raise ValueError(f"skip: at most {MAX_SKIPS} keys")
     open_items = session.execute(_open_to(user).where(LabelRequest.key.not_in(list(skip)))
-                                 .with_only_columns(LabelRequest.id, LabelRequest.key)).all()
+                                 .with_only_columns(LabelRequest.id, LabelRequest.key, LabelRequest.episode_id)).all()
     if not open_items:
         return None
-    request = session.get(LabelRequest, min(open_items, key=lambda item: _rank(user, item.key)).id)
+    predicted = predictions(session, [item.episode_id for item in open_items]) if uncertainty_first else {}
+    first = min(open_items, key=lambda item: (certainty_band(predicted.get(item.episode_id)), _rank(user, item.key)))
+    request = session.get(LabelRequest, first.id)
     if leased(session, request.key, user) is None:
         try:
             with session.begin_nested():  # the same labeler's two tabs may race to lease one item

@@ -344,7 +344,7 @@ class AuditEvent(Base):
 # expired) with one guarded UPDATE; `attempt` is bumped by each claim, and every later write
 # of the claimant is guarded by (worker, attempt), so a worker that lost its job (cancelled,
 # or re-claimed after a stall) can never overwrite its successor.
-JOB_KINDS = ("train", "analyze", "evaluate", "reproduce")
+JOB_KINDS = ("train", "analyze", "evaluate", "reproduce", "success")
 JOB_STATUSES = ("queued", "running", "done", "failed", "cancelled")
 
 
@@ -410,6 +410,35 @@ class Checkpoint(Base):
     @property
     def beta(self) -> float | None:
         return None if self.config is None else self.config["beta"]
+
+
+class SuccessModel(Base):
+    """A success classifier a `success` job trained on decided majority labels
+    (vbt_core/learn/success_model.py): the file it lives in and how it did on the labels it
+    never saw (`metrics`). The newest orders the labeling queue and flags the majorities it
+    confidently contradicts (migration 0016)."""
+
+    __tablename__ = "success_models"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), index=True)
+    path: Mapped[str] = mapped_column(String(1024))
+    trained_on: Mapped[int] = mapped_column(Integer)  # decided episodes, over every fold
+    metrics: Mapped[dict[str, Any]]
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class SuccessPrediction(Base):
+    """A success model's P(success) for one episode: out of fold for a decided episode (from
+    the fold that left its label out), the folds' mean for the others."""
+
+    __tablename__ = "success_predictions"
+
+    model_id: Mapped[int] = mapped_column(ForeignKey("success_models.id", ondelete="CASCADE"), primary_key=True)
+    episode_id: Mapped[int] = mapped_column(ForeignKey("episodes.id", ondelete="CASCADE"), primary_key=True,
+                                            index=True)
+    p_success: Mapped[float] = mapped_column(Float)
+    out_of_fold: Mapped[bool] = mapped_column(Boolean)
 
 
 # A job's checkpoint, the newest it saved: a subquery of the job's own SELECT, so a list of

@@ -16,6 +16,7 @@ from app.db.queries import get_dataset
 from app.services.evaluation import assignment
 from app.services.training import check_trainable, train_config
 from vbt_core.learn.algorithms import ALGORITHMS
+from vbt_core.learn.success_model import SuccessConfig
 from vbt_core.study.plan import SCALES
 
 
@@ -66,8 +67,17 @@ def analyze_params(session: Session, values: dict[str, Any]) -> dict:
     return {"analysis": "branch", "seed": secrets.randbits(31), **values}
 
 
+def success_params(session: Session, values: dict[str, Any]) -> dict:
+    """{"steps", "seed"} of the success model (vbt_core/learn/success_model.py), checked by
+    its config; decided labels are counted when the job runs (the store may gain more)."""
+    values = {"seed": 0, **values}
+    SuccessConfig(**values)
+    return values
+
+
 PARAMS: dict[str, Callable[[Session, dict[str, Any]], dict]] = {
-    "train": train_params, "evaluate": evaluate_params, "reproduce": reproduce_params, "analyze": analyze_params}
+    "train": train_params, "evaluate": evaluate_params, "reproduce": reproduce_params, "analyze": analyze_params,
+    "success": success_params}
 
 
 def submit_job(session: Session, kind: str, values: dict[str, Any], user_id: int | None = None) -> Job:

@@ -1,9 +1,11 @@
 // The review queue: flagged episodes worst first. The first open flag's stretch plays (two
 // steps either side, looping); K keeps the episode (its flags dismissed), T trashes it; both
-// are in the audit trail, and the next episode comes up.
+// are in the audit trail, and the next episode comes up. Where a flag doubts the labelers'
+// majority, an admin's O reopens its labels (votes withdrawn, audited, queued again).
 import { $, api, apiPage, image, login } from "./api.js";
 
-let current = null, timer = null, frames = [];
+const DOUBTS_MAJORITY = ["label_vs_sim", "model_vs_label"];
+let current = null, timer = null, frames = [], admin = false;
 
 const stretchOf = (episode) => {
   const flag = episode.flags.find((f) => !f.dismissed);
@@ -25,6 +27,7 @@ async function next() {
     textContent: `${f.name}, steps ${f.start_step}-${f.end_step}: ${f.reason}`,
   })));
   $("r-browse").href = `/episodes.html#${e.id}`;
+  $("r-reopen").hidden = !(admin && e.flags.some((f) => !f.dismissed && DOUBTS_MAJORITY.includes(f.name)));
   const [first, last] = stretchOf(e);
   $("r-stretch").textContent = `${first}-${last}`;
   frames = await Promise.all(Array.from({ length: last - first + 1 }, (_, i) => Promise.all(["wrist", "overhead"].map(
@@ -44,7 +47,11 @@ async function decide(key) {
   if (!current) return;
   const id = current.id;
   const names = current.flags.filter((f) => !f.dismissed).map((f) => f.name).join(", ");
-  if (key === "k") {
+  if (key === "o") {
+    if ($("r-reopen").hidden) return;
+    await api(`/episodes/${id}/label/reopen`, { method: "POST", body: JSON.stringify({ reason: `review: ${names}` }) });
+    $("r-done").textContent = `Reopened episode ${id}'s labels (${names}): it waits for three new votes.`;
+  } else if (key === "k") {
     await api(`/episodes/${id}/flags/dismiss`, { method: "POST", body: JSON.stringify({ note: "kept in review" }) });
     $("r-done").textContent = `Kept episode ${id} (${names} dismissed).`;
   } else {
@@ -56,13 +63,16 @@ async function decide(key) {
 
 document.addEventListener("keydown", (event) => {
   const key = event.key.toLowerCase();
-  if ((key !== "k" && key !== "t") || event.target.tagName === "INPUT") return;
+  if (!["k", "t", "o"].includes(key) || event.target.tagName === "INPUT") return;
   event.preventDefault();
   decide(key).catch((error) => { $("status").textContent = error.message; });
 });
 
+$("r-reopen-button").onclick = () => decide("o").catch((error) => { $("status").textContent = error.message; });
+
 login(async (me) => {
   if (me.role !== "researcher" && me.role !== "admin") throw new Error("The review queue is for researchers and admins.");
+  admin = me.role === "admin";
   $("review").hidden = false;
   await next();
 });

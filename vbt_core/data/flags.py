@@ -24,7 +24,7 @@ from vbt_core.contract import ACTION_FIELDS
 from vbt_core.protocols import make_protocol
 
 MOTION_FLAGS = ("idle", "jitter", "chatter", "slip", "edge_stall")
-EPISODE_FLAGS = ("timeout", "conformance", "operator_vs_sim", "label_vs_sim")
+EPISODE_FLAGS = ("timeout", "conformance", "operator_vs_sim", "label_vs_sim", "model_vs_label")
 FLAG_NAMES = (*MOTION_FLAGS, *EPISODE_FLAGS)
 
 
@@ -58,6 +58,10 @@ class Thresholds:
     # (the scripted operators clip their goals to the workspace, a person holding a key
     # at the edge does not).
     edge_steps: int = 5
+    # Model against label: the success model (out of fold: it never trained on this label)
+    # gives the other outcome a probability of 0.9 or more. Its calibration line on the
+    # labels-quality page says how often such a prediction is right.
+    model_confident: float = 0.9
 
 
 THRESHOLDS = Thresholds()
@@ -88,6 +92,7 @@ class Trace:
     success: bool | None  # the simulator's verdict on the episode
     operator_success: bool | None = None  # what the operator said (None: not asked)
     majority: bool | None = None  # the labelers' decided majority (None: undecided)
+    predicted_success: float | None = None  # the success model's P(success) (None: no model)
 
     def _info(self, key: str, default=0.0) -> np.ndarray:
         return np.array([info.get(key, default) for info in self.infos])
@@ -115,13 +120,14 @@ class Trace:
 
     @classmethod
     def from_steps(cls, protocol: str, first_ee, steps: Sequence, success: bool | None,
-                   operator_success: bool | None = None, majority: bool | None = None) -> Trace:
+                   operator_success: bool | None = None, majority: bool | None = None,
+                   predicted_success: float | None = None) -> Trace:
         """From the tool's first position and each step's `action` (a mapping or an Action),
         `ee_pos` after it and `info`: a stored PastStep or a live StepRecord's fields."""
         actions = [s.action.to_dict() if hasattr(s.action, "to_dict") else s.action for s in steps]
         return cls(protocol, np.array([[a[k] for k in ACTION_FIELDS] for a in actions], dtype=float).reshape(-1, 5),
                    np.array([first_ee, *(s.ee_pos for s in steps)], dtype=float), [s.info for s in steps],
-                   success, operator_success, majority)
+                   success, operator_success, majority, predicted_success)
 
 
 def _runs(mask: np.ndarray, min_length: int) -> list[tuple[int, int]]:
@@ -231,6 +237,10 @@ def episode_flags(trace: Trace) -> list[Flag]:
     if trace.success is not None and trace.majority is not None and trace.majority != trace.success:
         found.append(Flag("label_vs_sim", last, last, f"the labelers' majority says {'success' if trace.majority else 'failure'}, "
                                                       f"the simulator {'success' if trace.success else 'failure'}"))
+    p = trace.predicted_success
+    if trace.majority is not None and p is not None and (1 - p if trace.majority else p) >= THRESHOLDS.model_confident:
+        found.append(Flag("model_vs_label", last, last, f"the labelers' majority says {'success' if trace.majority else 'failure'}, "
+                                                        f"the success model P(success) = {p:.2f}"))
     return found
 
 

@@ -17,7 +17,7 @@ from app.db.queries import (EpisodeFilter, count_episodes, episode_steps, frame_
                             list_episodes)
 
 router = APIRouter(prefix="/episodes", tags=["episodes"])
-VOTE_FLAGS = ("label_vs_sim",)  # they read the labelers' majority: for researchers and admins
+VOTE_FLAGS = ("label_vs_sim", "model_vs_label")  # they read the labelers' majority: for researchers and admins
 
 
 def _out(user, episode: Episode) -> EpisodeOut:
@@ -54,8 +54,9 @@ def episodes(session: SessionDep, user: CurrentUser, response: Response,
                           label=label, flag=flag)
     if user.role not in READERS:
         if label is not None or dataset is not None or flag in VOTE_FLAGS:
-            raise HTTPException(status.HTTP_403_FORBIDDEN, "label, dataset, flag=label_vs_sim: filters for researchers "
-                                                           "and admins (votes and datasets are theirs to see)")
+            raise HTTPException(status.HTTP_403_FORBIDDEN, "label, dataset, flag=label_vs_sim or model_vs_label: filters "
+                                                           "for researchers and admins (votes and datasets are "
+                                                           "theirs to see)")
         where = replace(where, operator_id=user.id)
     if operator is not None:
         found = get_user(session, operator)

@@ -12,9 +12,10 @@ from fastapi import APIRouter, Depends, HTTPException, Path, Query, Response, st
 from app.api.deps import (READERS, AdminUser, CurrentUser, DbId, LabelKey, PageDep, QueryLabelKey, ResearcherUser,
                           SessionDep)
 from app.api.schemas import (Disagreement, EpisodeLabel, FrameImages, LabelItem, LabelNext, LabelStats, ReopenIn,
-                             Tally, VoteIn, VoteOut)
+                             SuccessModelOut, SuccessModelStatus, Tally, VoteIn, VoteOut)
 from app.db import label_quality, label_queue, votes
 from app.db.flags import flag_episode
+from app.db.success_models import latest_model
 from app.db.models import CAMERAS, User
 from app.settings import get_settings
 
@@ -54,9 +55,10 @@ def next_episode(session: SessionDep, user: VoterUser,
                  skip: list[QueryLabelKey] = Query(default=[], max_length=label_queue.MAX_SKIPS,
                                                    description="item keys skipped in this sitting")) -> LabelNext:
     """The next item in the caller's own order that they may still vote on (final frames
-    only), their own tally."""
+    only), their own tally. Items the success model is least sure of come first
+    (VBT_LABEL_QUEUE_UNCERTAINTY_FIRST); nothing served says what it predicted."""
     label_queue.refresh_queue(session)
-    request = label_queue.next_request(session, user, skip)
+    request = label_queue.next_request(session, user, skip, get_settings().label_queue_uncertainty_first)
     session.commit()  # the lease
     item = None
     if request is not None:
@@ -137,3 +139,13 @@ def disagreements(session: SessionDep, _: ResearcherUser, page: PageDep, respons
     """Decided episodes whose votes split 2-1."""
     return [Disagreement(**{k: v for k, v in d.items() if k != "key"}, final=_images(d["key"], 0))
             for d in page.of(response, label_quality.disagreements(session))]
+
+
+@router.get("/labels/success-model", response_model=SuccessModelStatus)
+def success_model(session: SessionDep, _: ResearcherUser) -> SuccessModelStatus:
+    """The newest success model's held-out accuracy and calibration (POST /api/jobs with
+    kind "success" trains one)."""
+    model = latest_model(session)
+    out = None if model is None else SuccessModelOut(id=model.id, job_id=model.job_id, created_at=model.created_at,
+                                                     trained_on=model.trained_on, **model.metrics)
+    return SuccessModelStatus(model=out, uncertainty_first=get_settings().label_queue_uncertainty_first)

@@ -15,7 +15,8 @@ from tests.conftest import only_sqlite
 FIRST = {"users", "episodes", "steps", "frames", "key_events", "datasets", "dataset_episodes"}
 LABELING = FIRST | {"label_requests", "votes", "vote_events"}
 TABLES = LABELING | {"jobs", "checkpoints", "evaluation_episodes", "workers", "label_leases", "audit_events",
-                     "rollout_claims", "episode_flags"}
+                     "rollout_claims", "episode_flags", "success_models", "success_predictions"}
+SUCCESS = {"success_models", "success_predictions"}
 
 
 def table_names(url: str) -> set[str]:
@@ -32,27 +33,30 @@ def test_upgrade_empty_downgrade_one_step_upgrade_again(db_url):
     assert current_revision(db_url) == head_revision()
     assert table_names(db_url) == TABLES
     downgrade_database(db_url, "-1")
+    assert current_revision(db_url) == "0015"
+    assert table_names(db_url) == TABLES - SUCCESS
+    downgrade_database(db_url, "-1")
     assert current_revision(db_url) == "0014"
-    assert table_names(db_url) == TABLES - {"episode_flags"}
+    assert table_names(db_url) == TABLES - SUCCESS - {"episode_flags"}
     assert "flagged_at" not in {c["name"] for c in inspect(make_engine(db_url)).get_columns("episodes")}
     downgrade_database(db_url, "-1")
     assert current_revision(db_url) == "0013"
     assert "miss_mode" not in {c["name"] for c in inspect(make_engine(db_url)).get_columns("episodes")}
     downgrade_database(db_url, "0012")
-    assert table_names(db_url) == TABLES - {"rollout_claims", "episode_flags"}
+    assert table_names(db_url) == TABLES - SUCCESS - {"rollout_claims", "episode_flags"}
     downgrade_database(db_url, "0011")
     columns = {c["name"] for c in inspect(make_engine(db_url)).get_columns("episodes")}
     assert "recorder" in columns and "heartbeat_at" not in columns
     downgrade_database(db_url, "0010")
     assert "trashed_at" not in {c["name"] for c in inspect(make_engine(db_url)).get_columns("episodes")}
     downgrade_database(db_url, "0009")
-    assert table_names(db_url) == TABLES - {"audit_events", "rollout_claims", "episode_flags"}
+    assert table_names(db_url) == TABLES - SUCCESS - {"audit_events", "rollout_claims", "episode_flags"}
     downgrade_database(db_url, "0008")
-    assert table_names(db_url) == TABLES - {"audit_events", "label_leases", "rollout_claims", "episode_flags"}
+    assert table_names(db_url) == TABLES - SUCCESS - {"audit_events", "label_leases", "rollout_claims", "episode_flags"}
     downgrade_database(db_url, "0007")
     assert "system" not in {c["name"] for c in inspect(make_engine(db_url)).get_columns("users")}
     downgrade_database(db_url, "0006")
-    assert table_names(db_url) == TABLES - {"workers", "label_leases", "audit_events", "rollout_claims", "episode_flags"}
+    assert table_names(db_url) == TABLES - SUCCESS - {"workers", "label_leases", "audit_events", "rollout_claims", "episode_flags"}
     downgrade_database(db_url, "0005")
     engine = make_engine(db_url)
     with engine.connect() as connection:  # 0006 let jobs be of kind reproduce; 0005 does not

@@ -63,6 +63,11 @@ def test_episode_flags_read_how_it_ended():
     assert "operator_vs_sim" in [f.name for f in said]
     assert [f.name for f in episode_flags(trace("evaluation", lift_end=0.9, majority=False))] == ["label_vs_sim"]
     assert episode_flags(trace("evaluation", lift_end=0.9, majority=True)) == []
+    # the success model against the majority: only when it is 0.9 sure of the other outcome
+    doubted = [f.name for f in episode_flags(trace("evaluation", lift_end=0.9, majority=True, predicted_success=0.1))]
+    assert doubted == ["model_vs_label"]
+    assert episode_flags(trace("evaluation", lift_end=0.9, majority=True, predicted_success=0.11)) == []
+    assert episode_flags(trace("evaluation", lift_end=0.9, predicted_success=0.0)) == []  # undecided: no majority
 
 
 def test_conformance_names_the_rules_not_met():
