@@ -15,6 +15,7 @@ from sqlalchemy.orm import InstrumentedAttribute, Session
 
 from app.db.models import SPLITS, SYSTEM_ACCOUNTS, Dataset, DatasetEpisode, Episode, User
 from app.db.queries import next_dataset_version
+from app.db.success_models import predictions
 from app.db.votes import majority_labels
 from vbt_core.data.mixing import EpisodeSummary, plan_dataset
 
@@ -34,10 +35,19 @@ def _column_labels(column: InstrumentedAttribute) -> Callable[[Session, Sequence
 
 
 # "majority": the labelers' three votes; undecided episodes have no label, so are not usable.
+def triaged_labels(session: Session, episode_ids: Sequence[int]) -> dict[int, bool]:
+    """The majority where three votes decided, else the newest success model's prediction
+    (P > 0.5): labels for every episode the model has seen, votes spent only where it was
+    unsure (the labeling queue's order). Episodes saved after the model have none until voted."""
+    labels = {episode_id: p > 0.5 for episode_id, p in predictions(session, episode_ids).items()}
+    return {**labels, **majority_labels(session, episode_ids)}
+
+
 LABELERS: dict[str, Callable[[Session, Sequence[int]], dict[int, bool]]] = {
     "simulator": _column_labels(Episode.success),
     "operator": _column_labels(Episode.operator_success),
     "majority": majority_labels,
+    "triaged": triaged_labels,
 }
 
 

@@ -41,7 +41,7 @@ ROLES = ("operator", "labeler", "researcher", "admin")
 PROTOCOLS = tuple(PROTOCOL_CLASSES)
 EPISODE_STATUSES = ("recording", "complete", "discarded", "incomplete")
 FINISHED_STATUSES = ("complete", "discarded")
-LABEL_SOURCES = ("simulator", "operator", "majority")
+LABEL_SOURCES = ("simulator", "operator", "majority", "triaged")
 SPLITS = ("train", "heldout")
 CAMERAS = ("wrist", "overhead")  # the image columns of `frames`
 

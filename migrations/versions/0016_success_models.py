@@ -1,6 +1,7 @@
 """success_models, success_predictions: the success classifier a `success` job trains on
 decided majority labels, and its P(success) per episode (it orders the labeling queue);
-the flag model_vs_label (a decided majority the model confidently contradicts)
+the flag model_vs_label (a decided majority the model confidently contradicts); the label
+source "triaged" (the majority where decided, else the model's prediction)
 
 Revision ID: 0016
 Revises: 0015
@@ -18,6 +19,7 @@ branch_labels = None
 depends_on = None
 
 KINDS = ("train", "analyze", "evaluate", "reproduce")
+LABEL_SOURCES = ("simulator", "operator", "majority")
 FLAGS = ("idle", "jitter", "chatter", "slip", "edge_stall", "timeout", "conformance", "operator_vs_sim",
          "label_vs_sim")
 
@@ -31,6 +33,7 @@ def _check(table: str, column: str, values: tuple[str, ...]) -> None:
 def upgrade() -> None:
     _check("jobs", "kind", (*KINDS, "success"))
     _check("episode_flags", "name", (*FLAGS, "model_vs_label"))
+    _check("datasets", "label_source", (*LABEL_SOURCES, "triaged"))
     op.create_table(
         "success_models",
         sa.Column("id", sa.Integer(), nullable=False),
@@ -63,6 +66,8 @@ def downgrade() -> None:
     op.drop_table("success_predictions")
     op.drop_index(op.f("ix_success_models_job_id"), table_name="success_models")
     op.drop_table("success_models")
+    op.execute("UPDATE datasets SET label_source = 'majority' WHERE label_source = 'triaged'")
+    _check("datasets", "label_source", LABEL_SOURCES)
     op.execute("DELETE FROM episode_flags WHERE name = 'model_vs_label'")
     _check("episode_flags", "name", FLAGS)
     op.execute("DELETE FROM jobs WHERE kind = 'success'")

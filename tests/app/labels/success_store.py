@@ -1,5 +1,5 @@
-"""A store for the success model's tests: episodes whose final overhead frame shows a bright
-square exactly when the simulator said success, three labelers' votes on most of them (two
+"""A store for the success model's tests: episodes whose final frames show a bright square
+exactly when the simulator said success, three labelers' votes on most of them (two
 majorities wrong on purpose), and the `success` job run by a real worker loop."""
 
 from __future__ import annotations
@@ -21,12 +21,13 @@ SIZE = 32
 
 
 def frame(rng: np.random.Generator, success: bool) -> dict:
-    overhead = rng.integers(0, 120, (SIZE, SIZE, 3), dtype=np.uint8)
+    """Noise; a success shows a bright 12 x 12 square somewhere in each camera."""
+    images = {camera: rng.integers(0, 120, (SIZE, SIZE, 3), dtype=np.uint8) for camera in ("wrist", "overhead")}
     if success:
-        y, x = rng.integers(0, SIZE - 8, 2)
-        overhead[y:y + 8, x:x + 8] = 250
-    return {"wrist": rng.integers(0, 120, (SIZE, SIZE, 3), dtype=np.uint8), "overhead": overhead,
-            "ee_pos": np.zeros(3, np.float32), "gripper_closed": 0}
+        for image in images.values():
+            y, x = rng.integers(0, SIZE - 12, 2)
+            image[y:y + 12, x:x + 12] = 250
+    return {**images, "ee_pos": np.zeros(3, np.float32), "gripper_closed": 0}
 
 
 def record(sessions, rng: np.random.Generator, success: bool, protocol: str = "success") -> int:

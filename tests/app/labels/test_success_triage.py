@@ -10,6 +10,7 @@ from sqlalchemy import select, text
 
 from app.auth import add_user
 from app.db import votes
+from app.db.datasets import episode_labels
 from app.db.flags import flag_episode
 from app.db.migrate import open_store
 from app.db.models import EpisodeFlag, Job, SuccessModel, SuccessPrediction, User
@@ -45,6 +46,11 @@ def test_the_job_registers_a_model_measured_out_of_fold(trained):
         assert job.metrics[-1]["confident_disagreements"] == metrics["confident_disagreements"]
         p = predictions(session, built["undecided"])
         assert sum((p[e] > 0.5) == built["truth"][e] for e in built["undecided"]) >= 10
+        # a dataset's "triaged" labels: the majority where decided (wrong ones too), else the model's
+        triaged = episode_labels(session, list(built["truth"]), "triaged")
+        assert set(triaged) == set(built["truth"])
+        assert all(triaged[e] == (not built["truth"][e]) for e in built["wrong"])
+        assert all(triaged[e] == (p[e] > 0.5) for e in built["undecided"])
 
 
 def test_wrong_majorities_the_model_is_sure_of_are_flagged_and_a_reopen_clears_them(trained):
