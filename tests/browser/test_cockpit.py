@@ -4,6 +4,8 @@ import functools
 import re
 import time
 
+import cv2
+import numpy as np
 import pytest
 from sqlalchemy import create_engine, text
 
@@ -123,6 +125,28 @@ def test_an_open_tab_stops_at_its_next_action_once_its_token_is_revoked(pages, l
     page.keyboard.press("s")  # and nothing more is recorded
     page.wait_for_timeout(1000)
     assert rows(live_server, "SELECT COUNT(*) FROM steps WHERE episode_id = ?", episode_id) == [(2,)]
+
+
+# The 3D view in a 1100x750 viewport: left of viser's control panel (x from 765).
+VIEW_WIDTH = 760
+
+
+def view_shares(png: bytes) -> tuple[float, float]:
+    """(table, shirt): the shares of the 3D view's pixels that are the table (warm: red over
+    blue, not the white floor or its grey grid) and the shirt (blue well over red)."""
+    image = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR_RGB)[:, :VIEW_WIDTH].astype(int)
+    red, blue = image[..., 0], image[..., 2]
+    return float(((red - blue >= 8) & (150 < red) & (red < 250)).mean()), float((blue - red >= 40).mean())
+
+
+def test_the_first_view_opens_on_the_table_arm_and_shirt(pages, live_server):
+    """From a screenshot, not from the pose the server sets: after login (the meshes loaded),
+    the table fills a fifth of the 3D view or more and the shirt is in it."""
+    page = open_cockpit(pages, live_server, live_server.add_user("op-view", "operator"))
+    page.get_by_text("Logged in as").wait_for()
+    page.wait_for_timeout(5000)  # the arm's meshes load (software WebGL)
+    table, shirt = view_shares(page.screenshot())
+    assert table >= 0.2 and shirt >= 0.005, (table, shirt)
 
 
 # Where the target gizmo's z arrow is drawn at the start of every scene (the arm's home pose)
