@@ -49,18 +49,17 @@ from vbt_core.sim import ShirtGraspEnv, SimConfig
 LABELERS = 3
 
 
-def label_all(sessions, names: list[str], episodes: set[int], truth: dict[int, bool], error: float,
-              rng: np.random.Generator, uncertainty_first: bool, on_vote=None) -> int:
+def label_all(sessions, names: list[str], truth: dict[int, bool], error: float, rng: np.random.Generator,
+              uncertainty_first: bool, on_vote=None) -> int:
     """Labelers `names` take turns asking the queue for their next item and voting on it
-    (wrong with probability `error`) until none of `episodes` is open to any; returns votes."""
+    (wrong with probability `error`) until it has nothing open to any of them; returns votes."""
     cast = 0
     with sessions() as session:
-        users = [session.scalar(select(User).where(User.name == n)) for n in names]
-        active = list(users)
+        active = [session.scalar(select(User).where(User.name == n)) for n in names]
         while active:
             for user in list(active):
                 request = next_request(session, user, (), uncertainty_first)
-                if request is None or request.episode_id not in episodes:
+                if request is None:
                     active.remove(user)
                     continue
                 correct = bool(rng.random() >= error)
@@ -103,11 +102,11 @@ def main() -> None:
     with sessions() as session:  # the queue holds the labelled share only, until the model is trained
         enqueue(session, sorted(labelled))
         session.commit()
-    first_votes = label_all(sessions, names[:LABELERS], labelled, truth, args.error, rng, uncertainty_first=False)
+    first_votes = label_all(sessions, names[:LABELERS], truth, args.error, rng, uncertainty_first=False)
     assert first_votes == LABELERS * len(labelled)
 
     with sessions() as session:
-        job = create_job(session, "success", success_params(session, {} if args.steps is None else {"steps": args.steps}))
+        create_job(session, "success", success_params(session, {} if args.steps is None else {"steps": args.steps}))
         session.commit()
     trained = time.perf_counter()
     assert work(sessions, Settings(data_dir=folder / "data", worker_kinds="success"), once=True) == 1
@@ -135,20 +134,19 @@ def main() -> None:
         with sqlite3.connect(folder / "vbt.db") as source, sqlite3.connect(copy) as target:
             source.backup(target)  # WAL and all
         copied = open_store(f"sqlite:///{copy}")
-        pool_votes = {e: [] for e in pool}
+        pool_votes = dict.fromkeys(pool, 0)
         correct_now = [sum((p[e] > 0.5) == truth[e] for e in pool)]
 
         def on_vote(session, episode_id, pool_votes=pool_votes, correct_now=correct_now):
-            votes = pool_votes[episode_id]
-            votes.append(None)
-            if len(votes) == LABELERS:  # decided: the majority replaces the model's label
+            pool_votes[episode_id] += 1
+            if pool_votes[episode_id] == LABELERS:  # decided: the majority replaces the model's label
                 label = majority_labels(session, [episode_id])[episode_id]
                 correct_now.append(correct_now[-1] - ((p[episode_id] > 0.5) == truth[episode_id])
                                    + (label == truth[episode_id]))
             else:
                 correct_now.append(correct_now[-1])
 
-        votes = label_all(copied, names[LABELERS:], pool, truth, args.error, np.random.default_rng(args.seed + 1),
+        votes = label_all(copied, names[LABELERS:], truth, args.error, np.random.default_rng(args.seed + 1),
                           order == "uncertainty_first", on_vote)
         assert votes == full and len(correct_now) == full + 1
         curves[order] = np.array(correct_now) / len(pool)

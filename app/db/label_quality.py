@@ -39,8 +39,9 @@ def _votes_by_episode(session: Session) -> tuple[dict[int, list[tuple[str, bool]
     return votes, truth
 
 
-def _share(hits: Sequence[bool]) -> float | None:
-    return sum(hits) / len(hits) if hits else None
+def share(hits: Sequence[bool]) -> float | None:
+    """The share of true among `hits` (a list or a numpy array); None when there are none."""
+    return float(sum(hits)) / len(hits) if len(hits) else None
 
 
 def label_stats(session: Session) -> dict:
@@ -65,11 +66,11 @@ def label_stats(session: Session) -> dict:
         "unanimous": len(decided) - split,
         "split": split,
         "fleiss_kappa": fleiss_kappa([sum(v for _, v in vs) for vs in decided.values()]),
-        "majority_vs_simulator": _share([m == truth[e] for e, m in majorities.items() if truth[e] is not None]),
+        "majority_vs_simulator": share([m == truth[e] for e, m in majorities.items() if truth[e] is not None]),
         "simulator_compared": sum(1 for e in majorities if truth[e] is not None),
         "labelers": [{"labeler": name, "votes": len(v["all"]), "decided_votes": len(v["majority"]),
-                      "agreement_with_majority": _share(v["majority"]),
-                      "agreement_with_simulator": _share(v["simulator"])}
+                      "agreement_with_majority": share(v["majority"]),
+                      "agreement_with_simulator": share(v["simulator"])}
                      for name, v in sorted(per_labeler.items())],
     }
 

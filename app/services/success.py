@@ -20,11 +20,10 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from app.db.flags import flag_episode
 from app.db.models import CAMERAS, Episode, Frame, Job, SuccessModel, SuccessPrediction
-from app.db.votes import decided_episodes, majority_labels
+from app.db.label_quality import share
+from app.db.votes import majority_labels
 from vbt_core.data.codec import decode_png
-from vbt_core.data.flags import THRESHOLDS
 from vbt_core.learn.success_model import SuccessConfig, calibration, cross_fit, predict, to_bytes
-from vbt_core.protocols import COLLECTION_PROTOCOLS
 
 
 def final_frames(session: Session, episode_ids: list[int], size: int) -> dict[str, np.ndarray]:
@@ -43,37 +42,28 @@ def final_frames(session: Session, episode_ids: list[int], size: int) -> dict[st
             for c, camera in enumerate(CAMERAS)}
 
 
-def _share(hits: np.ndarray) -> float | None:
-    return float(hits.mean()) if len(hits) else None
-
-
 def held_out_metrics(p: np.ndarray, majority: np.ndarray, simulator: np.ndarray) -> dict:
     """Accuracy and calibration of out-of-fold predictions against the majority and against
     the simulator's verdict (NaN where unknown); the majority's own accuracy beside them."""
     known = ~np.isnan(simulator)
     truth = simulator[known].astype(bool)
-    return {"decided": len(p), "successes": int(majority.sum()),
-            "accuracy_vs_majority": _share((p > 0.5) == majority),
-            "accuracy_vs_simulator": _share((p[known] > 0.5) == truth), "simulator_compared": int(known.sum()),
-            "majority_vs_simulator": _share(majority[known] == truth),
+    return {"successes": int(majority.sum()),
+            "accuracy_vs_majority": share((p > 0.5) == majority),
+            "accuracy_vs_simulator": share((p[known] > 0.5) == truth), "simulator_compared": int(known.sum()),
+            "majority_vs_simulator": share(majority[known] == truth),
             "calibration_vs_majority": calibration(p, majority),
             "calibration_vs_simulator": calibration(p[known], truth) if known.any() else []}
 
 
 def train_success_model(sessions: sessionmaker[Session], data_dir: Path, job: Job,
                         report: Callable[..., None]) -> SuccessModel:
-    config = SuccessConfig(**{k: v for k, v in job.params.items() if k in ("steps", "seed")})
+    config = SuccessConfig(**job.params)
     with sessions() as session:
-        decided = dict(session.execute(
-            select(Episode.id, Episode.success).where(Episode.status == "complete", Episode.trashed_at.is_(None),
-                                                      Episode.id.in_(select(decided_episodes().subquery().c[0])))
-            .order_by(Episode.id)).all())
-        ids = list(decided)
-        labels = majority_labels(session, ids)
+        verdicts = dict(session.execute(select(Episode.id, Episode.success).where(
+            Episode.status == "complete", Episode.trashed_at.is_(None)).order_by(Episode.id)).all())
+        labels = majority_labels(session, list(verdicts))
+        ids, others = [i for i in verdicts if i in labels], [i for i in verdicts if i not in labels]
         majority = np.array([labels[i] for i in ids], bool)
-        others = list(session.scalars(select(Episode.id).where(Episode.status == "complete",
-                                                               Episode.trashed_at.is_(None), Episode.id.not_in(ids))
-                                      .order_by(Episode.id)))
         size = config.net.image_size
         frames, other_frames = final_frames(session, ids, size), final_frames(session, others, size)
     report(progress=0.1)
@@ -81,7 +71,7 @@ def train_success_model(sessions: sessionmaker[Session], data_dir: Path, job: Jo
     fit = cross_fit(frames, majority, config)
     report(progress=0.8)
     p_others = predict(fit.params, other_frames, config) if others else np.zeros(0)
-    simulator = np.array([np.nan if decided[i] is None else float(decided[i]) for i in ids])
+    simulator = np.array([np.nan if verdicts[i] is None else float(verdicts[i]) for i in ids])
     metrics = {**held_out_metrics(fit.out_of_fold, majority, simulator), "predicted": len(others),
                "seconds": round(time.monotonic() - started, 1), "config": config.to_dict()}
 
@@ -102,10 +92,9 @@ def train_success_model(sessions: sessionmaker[Session], data_dir: Path, job: Jo
                         for i, p in zip(others, p_others))
         session.flush()
         flagged = 0
-        for i in session.scalars(select(Episode.id).where(Episode.id.in_(ids),
-                                                          Episode.protocol.in_(COLLECTION_PROTOCOLS))):
+        for i in ids:  # flag_episode flags collected episodes only
             flagged += any(f.name == "model_vs_label" for f in flag_episode(session, i))
-        model.metrics = {**metrics, "confident_disagreements": flagged, "confident": THRESHOLDS.model_confident}
+        model.metrics = {**metrics, "confident_disagreements": flagged}
         session.commit()
         session.refresh(model)
         session.expunge(model)

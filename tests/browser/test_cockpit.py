@@ -4,10 +4,10 @@ import functools
 import re
 import time
 
-import cv2
-import numpy as np
 import pytest
 from sqlalchemy import create_engine, text
+
+from vbt_core.data.codec import decode_png
 
 
 @pytest.fixture
@@ -134,7 +134,7 @@ VIEW_WIDTH = 760
 def view_shares(png: bytes) -> tuple[float, float]:
     """(table, shirt): the shares of the 3D view's pixels that are the table (warm: red over
     blue, not the white floor or its grey grid) and the shirt (blue well over red)."""
-    image = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR_RGB)[:, :VIEW_WIDTH].astype(int)
+    image = decode_png(png)[:, :VIEW_WIDTH].astype(int)
     red, blue = image[..., 0], image[..., 2]
     return float(((red - blue >= 8) & (150 < red) & (red < 250)).mean()), float((blue - red >= 40).mean())
 

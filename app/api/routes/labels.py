@@ -18,6 +18,7 @@ from app.db.flags import flag_episode
 from app.db.success_models import latest_model
 from app.db.models import CAMERAS, User
 from app.settings import get_settings
+from vbt_core.data.flags import THRESHOLDS
 
 router = APIRouter(tags=["labels"])
 def voter(user: CurrentUser) -> User:
@@ -147,5 +148,6 @@ def success_model(session: SessionDep, _: ResearcherUser) -> SuccessModelStatus:
     kind "success" trains one)."""
     model = latest_model(session)
     out = None if model is None else SuccessModelOut(id=model.id, job_id=model.job_id, created_at=model.created_at,
-                                                     trained_on=model.trained_on, **model.metrics)
+                                                     trained_on=model.trained_on,
+                                                     **{**model.metrics, "confident": THRESHOLDS.model_confident})
     return SuccessModelStatus(model=out, uncertainty_first=get_settings().label_queue_uncertainty_first)

@@ -8,7 +8,7 @@ import numpy as np
 
 from app.auth import add_user
 from app.db.jobs import create_job
-from app.db.label_queue import enqueue, next_request
+from app.db.label_queue import MAX_SKIPS, enqueue, next_request
 from app.db.models import User
 from app.db.recorder import EpisodeRecorder
 from app.db.votes import cast_vote
@@ -82,7 +82,7 @@ def serve_order(sessions, labeler: str, uncertainty_first: bool = True) -> list[
     order, skip = [], []
     with sessions() as session:
         user = session.query(User).filter_by(name=labeler).one()
-        while (request := next_request(session, user, skip, uncertainty_first)) is not None and len(skip) < 50:
+        while (request := next_request(session, user, skip, uncertainty_first)) is not None and len(skip) < MAX_SKIPS:
             order.append(request.episode_id)
             skip.append(request.key)
         session.rollback()
