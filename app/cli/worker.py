@@ -27,10 +27,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    parser = subparsers.add_parser("worker", help="run queued jobs: training, A/B evaluation, the study")
+    from app.worker.loop import RUNNABLE_KINDS
+
+    parser = subparsers.add_parser("worker", help="run queued jobs: training, A/B evaluation, the study, ...")
     parser.add_argument("--once", action="store_true", help="exit when the queue is empty")
     parser.add_argument("--kinds", help="comma-separated job kinds to take, e.g. train on a GPU box "
-                                        "(default all: train, evaluate, reproduce; VBT_WORKER_KINDS)")
+                                        f"(default all: {', '.join(RUNNABLE_KINDS)}; VBT_WORKER_KINDS)")
     parser.add_argument("--heartbeat", type=float, help="seconds between heartbeats (VBT_WORKER_HEARTBEAT_S)")
     parser.add_argument("--timeout", type=float,
                         help="seconds without a heartbeat before a running job is claimed again "
