@@ -30,6 +30,9 @@ class Settings(BaseSettings):
     # The job kinds a worker takes, comma-separated (e.g. "train" on a GPU box, "evaluate" on
     # CPU boxes); empty: all of them.
     worker_kinds: str = ""
+    # The rollouts of an A/B job a worker plays at once, in lockstep, one batched policy call a
+    # step (app/services/evaluation.py); a rollout's result does not depend on it.
+    evaluate_batch: int = Field(8, ge=1, le=32)
     # Labels come from labelers. Operators may vote too (never on their own episodes) only if
     # this is set; admins and researchers never: they see how each episode was made.
     operators_vote: bool = False

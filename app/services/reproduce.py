@@ -368,8 +368,9 @@ def _evaluation_helper(database_url: str, job_id: int, helper: str, worker: str,
                 raise RuntimeError(f"job {job_id}: no longer this study's ({job.status})")
 
     # Waiting: a resumed study finds its killed processes' claims, free again once they lapse.
+    settings = get_settings()
     run_evaluation(sessions, job_id, params, on_progress=lambda share: None, check=check, worker=helper,
-                   claim_timeout_s=rollouts.claim_timeout_s(get_settings()))
+                   claim_timeout_s=rollouts.claim_timeout_s(settings), batch=settings.evaluate_batch)
 
 
 def run_evaluation_job(sessions, database_url: str, job_id: int, workers: int,

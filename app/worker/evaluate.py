@@ -14,7 +14,8 @@ from app.worker.context import JobContext, JobLost
 
 def evaluate_job(ctx: JobContext) -> None:
     run_evaluation(ctx.sessions, ctx.job.id, ctx.job.params, on_progress=lambda share: ctx.report(progress=share),
-                   check=ctx.check, worker=ctx.job.worker, claim_timeout_s=rollouts.claim_timeout_s(ctx.settings))
+                   check=ctx.check, worker=ctx.job.worker, claim_timeout_s=rollouts.claim_timeout_s(ctx.settings),
+                   batch=ctx.settings.evaluate_batch)
 
 
 def help_evaluate(sessions: sessionmaker[Session], settings: Settings, job: Job, worker: str) -> int:
@@ -28,7 +29,7 @@ def help_evaluate(sessions: sessionmaker[Session], settings: Settings, job: Job,
 
     try:
         run_evaluation(sessions, job.id, job.params, on_progress=lambda share: None, check=check, worker=worker,
-                       wait=False, claim_timeout_s=rollouts.claim_timeout_s(settings))
+                       wait=False, claim_timeout_s=rollouts.claim_timeout_s(settings), batch=settings.evaluate_batch)
     except JobLost:
         pass
     return job.id

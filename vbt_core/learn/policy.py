@@ -4,7 +4,8 @@ are enough.
 
     runner.run("evaluation", seed, PolicyActor(load_model("runs/iql-0")))
 
-One actor plays one episode (it keeps that episode's frame history).
+One actor plays one episode (it keeps that episode's frame history). An A/B evaluation steps
+many episodes together, one `act_batch` call for all of them.
 """
 
 from __future__ import annotations
@@ -20,10 +21,49 @@ from vbt_core.learn.keys import new_key
 from vbt_core.learn.model import Model
 
 
+POLICY_BATCH = 8
+"""The one shape of a batched policy call (act_batch). XLA's CPU kernels may round a row
+differently under another batch shape, never under the same one (nor for what the other rows
+hold), so padding every call to it keeps a rollout's actions the same whatever plays beside it."""
+
+
 def stack(history: deque) -> dict[str, np.ndarray]:
     """A batch of one stacked observation from the last FRAME_STACK env observations."""
     return {key: np.stack([np.asarray(o[key], np.float32 if key == "gripper_closed" else None)
                            for o in history])[None] for key in history[0]}
+
+
+class FrameStack:
+    """One episode's last FRAME_STACK observations, oldest first, o_0 repeated until there are
+    enough, as training stacks them."""
+
+    def __init__(self):
+        self.history: deque = deque(maxlen=FRAME_STACK)
+
+    def push(self, observation: dict) -> dict[str, np.ndarray]:
+        """Add the observation just seen; the stack (a batch of one) the policy acts on."""
+        if not self.history:
+            self.history.extend([observation] * FRAME_STACK)
+        else:
+            self.history.append(observation)
+        return stack(self.history)
+
+
+def to_action(row: np.ndarray) -> Action:
+    dx, dy, dz, gripper, terminate = row.tolist()
+    return Action(dx, dy, dz, int(round(gripper)), int(round(terminate)))
+
+
+def act_batch(model: Model, stacks: list[dict[str, np.ndarray]]) -> list[Action]:
+    """The mode of pi for each stack (FrameStack.push), POLICY_BATCH rows a call, the last call
+    padded with copies of its first row."""
+    actions = []
+    for start in range(0, len(stacks), POLICY_BATCH):
+        chunk = stacks[start:start + POLICY_BATCH]
+        padded = chunk + chunk[:1] * (POLICY_BATCH - len(chunk))
+        batch = {key: np.concatenate([s[key] for s in padded]) for key in chunk[0]}
+        actions += [to_action(row) for row in model.act(batch)[:len(chunk)]]
+    return actions
 
 
 class PolicyActor:
@@ -31,15 +71,10 @@ class PolicyActor:
         """sample: draw actions from pi (seeded); else take its mode."""
         self.model, self.sample = model, sample
         self.key = new_key(seed)
-        self.history: deque = deque(maxlen=FRAME_STACK)
+        self.frames = FrameStack()
 
     def __call__(self, observation: dict) -> Action:
-        if not self.history:
-            self.history.extend([observation] * FRAME_STACK)
-        else:
-            self.history.append(observation)
         key = None
         if self.sample:
             self.key, key = jax.random.split(self.key)
-        dx, dy, dz, gripper, terminate = self.model.act(stack(self.history), key)[0].tolist()
-        return Action(dx, dy, dz, int(round(gripper)), int(round(terminate)))
+        return to_action(self.model.act(self.frames.push(observation), key)[0])

@@ -12,7 +12,7 @@ from app.db.datasets import create_dataset
 from app.db.evaluations import evaluation_results
 from app.db.jobs import create_job
 from app.db.migrate import open_store
-from app.db.models import Episode, EvaluationEpisode, RolloutClaim, utcnow
+from app.db.models import Episode, EvaluationEpisode, RolloutClaim, Step, utcnow
 from app.services.collection import collect_scripted
 from app.services.evaluation import run_evaluation
 from app.services.jobs import evaluate_params
@@ -99,3 +99,30 @@ def test_workers_sharing_a_job_store_what_one_worker_stores(tmp_path):
                                        .where(RolloutClaim.job_id == shared)).all())
     assert set(players.values()) <= {"owner", "helper"} and players[2] != "dead", "the stale claim was taken over"
     assert progress and progress[-1] <= 1.0
+
+
+def test_a_worker_stepping_rollouts_together_stores_what_one_at_a_time_stores(tmp_path):
+    """Three simulators in lockstep (both policies, both camera sizes in one batch, a lane
+    refilled as its rollout ends) store every rollout step for step as one at a time does:
+    a batched policy call has one shape whatever plays beside a rollout."""
+    sessions, checkpoints = two_policies(tmp_path)
+    params = {"checkpoint_ids": list(checkpoints.values()), "episodes": 5, "seed": 1, "base_seed": 300}
+    with sessions.begin() as session:
+        alone, together = create_job(session, "evaluate", params).id, create_job(session, "evaluate", params).id
+    run_evaluation(sessions, alone, params, on_progress=lambda share: None, check=lambda: None, worker="w")
+    progress: list[float] = []
+    run_evaluation(sessions, together, params, on_progress=progress.append, check=lambda: None, worker="w", batch=3)
+
+    def played(job_id):
+        with sessions() as session:
+            rows = session.execute(select(EvaluationEpisode.index, EvaluationEpisode.checkpoint_id, EvaluationEpisode.seed,
+                                          Episode.num_steps, Episode.success, Episode.lift_fraction, Episode.id)
+                                   .join(Episode, Episode.id == EvaluationEpisode.episode_id)
+                                   .where(EvaluationEpisode.job_id == job_id).order_by(EvaluationEpisode.index)).all()
+            return [(*row[:-1], session.execute(select(Step.dx, Step.dy, Step.dz, Step.gripper)
+                                                .where(Step.episode_id == row[-1]).order_by(Step.index)).all())
+                    for row in rows]
+
+    assert [r[0] for r in played(together)] == list(range(5))
+    assert played(together) == played(alone)
+    assert progress == [n / 5 for n in range(1, 6)]

@@ -112,7 +112,7 @@ def test_policy_actor_stacks_frames_like_training(full_run):
         while len(actions) < steps and not env.done:
             seen.append(obs)
             actions.append(actor(obs))
-            inputs.append(stack(actor.history))
+            inputs.append(stack(actor.frames.history))
             obs = runner.step(actions[-1]).observation
         return actions, seen + [obs], inputs
 
