@@ -1,12 +1,14 @@
 """Cockpit latency: a websocket client on loopback drives the real viser cockpit.
 
 Prints one JSON object: `latency_ms_p50`, `latency_ms_p95` from a move command sent to both
-updated camera images received, and `steps_per_s` sustained over the run, for one client; with
-`--clients N`, also `runs`: the same figures for one client and then N clients driving their
-own tabs at once (each operator their own simulator), in the same process. The clients speak
+updated camera images received, and `steps_per_s` sustained over the run, for one client
+driving back to back (the next move as soon as both images are in); `runs`: the same figures
+for one client and, with `--clients N`, N clients driving their own tabs at once (each operator
+their own simulator), back to back and then at a person's pace (`--pace`, moves a second per
+client, each still waiting for both images), in the same process. The clients speak
 viser's own wire format (msgpack up, zstd-compressed msgpack windows down) like a browser.
 Fails if any run's p95 reaches 100 ms (issue 14's figure, for one client and for four).
-Usage: python bench/teleop.py [--steps N] [--clients N]
+Usage: python bench/teleop.py [--steps N] [--clients N] [--pace HZ]
 """
 
 from __future__ import annotations
@@ -96,10 +98,13 @@ def logged_in(port: int, token: str) -> tuple[ViserClient, set[str], tuple[str, 
     return client, images, moves
 
 
-def drive(client: ViserClient, images: set[str], moves: tuple[str, str], steps: int) -> list[float]:
-    """Seconds from each move command to both of its camera images."""
+def drive(client: ViserClient, images: set[str], moves: tuple[str, str], steps: int, pace: float) -> list[float]:
+    """Seconds from each move command to both of its camera images; with `pace`, one move every
+    1 / pace seconds (else the next as soon as both images are in)."""
     latencies = []
     for i in range(steps):
+        if pace and latencies:
+            time.sleep(max(0.0, sent + 1.0 / pace - time.perf_counter()))
         sent = time.perf_counter()
         client.trigger(moves[i % 2])
         pending = set(images)
@@ -111,13 +116,13 @@ def drive(client: ViserClient, images: set[str], moves: tuple[str, str], steps: 
     return latencies
 
 
-def measure(port: int, tokens: list[str], steps: int) -> dict:
+def measure(port: int, tokens: list[str], steps: int, pace: float = 0.0) -> dict:
     """`len(tokens)` operators, each on a tab of their own, driving at once."""
     clients = [logged_in(port, token) for token in tokens]
     results: list[list[float]] = [[] for _ in clients]
 
     def run(i: int) -> None:
-        results[i] = drive(*clients[i], steps)
+        results[i] = drive(*clients[i], steps, pace)
 
     threads = [threading.Thread(target=run, args=(i,)) for i in range(len(clients))]
     started = time.perf_counter()
@@ -130,7 +135,7 @@ def measure(port: int, tokens: list[str], steps: int) -> dict:
         client.ws.close()
     ms = 1000 * np.asarray([x for r in results for x in r])
     assert len(ms) == steps * len(tokens), "every client got both images of every step"
-    return {"clients": len(tokens), "latency_ms_p50": round(float(np.percentile(ms, 50)), 1),
+    return {"clients": len(tokens), "pace_hz": pace or None, "latency_ms_p50": round(float(np.percentile(ms, 50)), 1),
             "latency_ms_p95": round(float(np.percentile(ms, 95)), 1),
             "steps_per_s_total": round(len(ms) / elapsed, 2)}
 
@@ -140,6 +145,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=60, help="moves per client")
     parser.add_argument("--clients", type=int, default=1, help="clients driving at once (the one-client "
                                                                 "figure is measured first, in the same run)")
+    parser.add_argument("--pace", type=float, default=4.0, help="moves a second per client in the paced runs "
+                                                                "(0: none)")
     args = parser.parse_args()
     root = Path(tempfile.mkdtemp(prefix="vbt-bench-teleop-"))
     sessions = open_store(f"sqlite:///{root / 'vbt.db'}")
@@ -147,11 +154,13 @@ def main() -> None:
         tokens = [add_user(session, f"bench-operator-{i}", "operator") for i in range(max(1, args.clients))]
     port = free_port()
     cockpit = CockpitServer("127.0.0.1", port, *cockpit_callbacks(sessions))
+    counts = sorted({1, max(1, args.clients)})
+    plan = [(n, 0.0) for n in counts] + [(n, args.pace) for n in counts if args.pace]
+    runs = []
     try:
-        runs = [measure(port, tokens[:1], args.steps)]
-        if args.clients > 1:
-            time.sleep(1.0)  # the first client's tab closes
-            runs.append(measure(port, tokens, args.steps))
+        for clients, pace in plan:
+            runs.append(measure(port, tokens[:clients], args.steps, pace))
+            time.sleep(1.0)  # the tabs close
     finally:
         cockpit.stop()
     print(json.dumps({**{k: v for k, v in runs[0].items() if k != "clients"},
