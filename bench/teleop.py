@@ -5,7 +5,10 @@ updated camera images received, and `steps_per_s` sustained over the run, for on
 driving back to back (the next move as soon as both images are in); `runs`: the same figures
 for one client and, with `--clients N`, N clients driving their own tabs at once (each operator
 their own simulator), back to back and then at a person's pace (`--pace`, moves a second per
-client, each still waiting for both images), in the same process. The clients speak
+client, each still waiting for both images), in the same process. At a pace, each client's
+presses come at random (exponential gaps of mean 1 / pace, seeded per client), as independent
+operators' do: clients pressing in lockstep would measure four presses landing together every
+time, which operators at separate stations do not do. The clients speak
 viser's own wire format (msgpack up, zstd-compressed msgpack windows down) like a browser.
 Fails if any run's p95 reaches 100 ms (issue 14's figure, for one client and for four).
 Usage: python bench/teleop.py [--steps N] [--clients N] [--pace HZ]
@@ -98,13 +101,15 @@ def logged_in(port: int, token: str) -> tuple[ViserClient, set[str], tuple[str, 
     return client, images, moves
 
 
-def drive(client: ViserClient, images: set[str], moves: tuple[str, str], steps: int, pace: float) -> list[float]:
-    """Seconds from each move command to both of its camera images; with `pace`, one move every
-    1 / pace seconds (else the next as soon as both images are in)."""
-    latencies = []
+def drive(client: ViserClient, images: set[str], moves: tuple[str, str], steps: int, pace: float,
+          seed: int) -> list[float]:
+    """Seconds from each move command to both of its camera images; with `pace`, `pace` moves a
+    second on average at random times (else the next as soon as both images are in)."""
+    latencies, rng, due = [], np.random.default_rng(seed), time.perf_counter()
     for i in range(steps):
-        if pace and latencies:
-            time.sleep(max(0.0, sent + 1.0 / pace - time.perf_counter()))
+        if pace:
+            due += rng.exponential(1.0 / pace)
+            time.sleep(max(0.0, due - time.perf_counter()))
         sent = time.perf_counter()
         client.trigger(moves[i % 2])
         pending = set(images)
@@ -122,7 +127,7 @@ def measure(port: int, tokens: list[str], steps: int, pace: float = 0.0) -> dict
     results: list[list[float]] = [[] for _ in clients]
 
     def run(i: int) -> None:
-        results[i] = drive(*clients[i], steps, pace)
+        results[i] = drive(*clients[i], steps, pace, seed=i)
 
     threads = [threading.Thread(target=run, args=(i,)) for i in range(len(clients))]
     started = time.perf_counter()
@@ -153,7 +158,7 @@ def main() -> None:
     with sessions.begin() as session:
         tokens = [add_user(session, f"bench-operator-{i}", "operator") for i in range(max(1, args.clients))]
     port = free_port()
-    cockpit = CockpitServer("127.0.0.1", port, *cockpit_callbacks(sessions))
+    cockpit = CockpitServer("127.0.0.1", port, *cockpit_callbacks(sessions, root))
     counts = sorted({1, max(1, args.clients)})
     plan = [(n, 0.0) for n in counts] + [(n, args.pace) for n in counts if args.pace]
     runs = []

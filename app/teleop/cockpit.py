@@ -252,6 +252,8 @@ class Cockpit:
         self.scene.place_gizmo(view.ee_pos)
         if view.extra.get("values"):
             self._show_values(view.extra["values"])
+        # Send now: viser otherwise holds a tab's updates for up to a window (1/60 s) to batch them.
+        self.client.flush()
 
     def _show_values(self, values: dict) -> None:
         """The saved episode under the newest checkpoint: Q and V per step, key events listed."""
