@@ -52,6 +52,7 @@ services:
       VBT_WORKER_HEARTBEAT_S: ${VBT_WORKER_HEARTBEAT_S:-5}
       VBT_WORKER_TIMEOUT_S: ${VBT_WORKER_TIMEOUT_S:-30}
       VBT_WORKER_MAX_ATTEMPTS: ${VBT_WORKER_MAX_ATTEMPTS:-3}
+      VBT_EVALUATE_BATCH: ${VBT_EVALUATE_BATCH:-8}
     volumes:
       - data:/data
     depends_on:

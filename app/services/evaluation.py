@@ -10,7 +10,7 @@ evaluate-worker (or `vbt reproduce`'s processes) play one job together.
 
 A worker plays `batch` rollouts at once (VBT_EVALUATE_BATCH), in lockstep: each simulator on a
 thread of its own (MuJoCo's step and render release the GIL), one policy call a step for all
-the rollouts of a policy, of one fixed shape (vbt_core.learn.policy.act_batch), so a
+the rollouts of a policy, each row computed on its own (vbt_core.learn.policy.act_batch), so a
 rollout's result does not depend on how many play beside it."""
 
 from __future__ import annotations

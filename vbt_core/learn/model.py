@@ -14,6 +14,7 @@ from functools import partial
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from vbt_core.contract import MAX_DELTA, EnvSpec
@@ -71,6 +72,18 @@ def _act(params, obs, key, config):
     return denormalise_actions(dist.mode() if key is None else dist.sample(key))
 
 
+@inference
+def _act_rows(params, obs, count, config):
+    """The mode of pi for rows 0..count-1 of `obs`, one row at a time in a loop, each as a batch
+    of one: a row's action is the same whatever the count and whatever the other rows hold
+    (a batched call rounds a row differently under another batch shape)."""
+    def one(i, actions):
+        row = jax.tree.map(lambda x: jax.lax.dynamic_slice_in_dim(x, i, 1), obs)
+        return actions.at[i].set(denormalise_actions(_pi(params, row, config).mode())[0])
+    rows = jax.tree.leaves(obs)[0].shape[0]
+    return jax.lax.fori_loop(0, count, one, jnp.zeros((rows, 5), jnp.float32))
+
+
 class Model:
     def __init__(self, config: TrainConfig, params: dict, step: int = 0, env: EnvSpec | None = None,
                  target: dict | None = None):
@@ -114,6 +127,11 @@ class Model:
     def act(self, obs: dict, key: jax.Array | None = None) -> np.ndarray:
         """(B, 5) actions: the mode of pi, or a draw when a key (keys.new_key) is given."""
         return np.asarray(_act(self.params, obs, key, self._static))
+
+    def act_rows(self, obs: dict, count: int) -> np.ndarray:
+        """(B, 5): the mode of pi for the first `count` rows, each row computed on its own (the
+        rest zeros), so that a row's action does not depend on `count` or the other rows."""
+        return np.asarray(_act_rows(self.params, obs, count, self._static))
 
 
 def load_model(workdir: str | Path, step: int | None = None) -> Model:

@@ -22,9 +22,7 @@ from vbt_core.learn.model import Model
 
 
 POLICY_BATCH = 8
-"""The one shape of a batched policy call (act_batch). XLA's CPU kernels may round a row
-differently under another batch shape, never under the same one (nor for what the other rows
-hold), so padding every call to it keeps a rollout's actions the same whatever plays beside it."""
+"""The rows of one act_batch call: one shape, so one compiled program whatever the count."""
 
 
 def stack(history: deque) -> dict[str, np.ndarray]:
@@ -55,14 +53,14 @@ def to_action(row: np.ndarray) -> Action:
 
 
 def act_batch(model: Model, stacks: list[dict[str, np.ndarray]]) -> list[Action]:
-    """The mode of pi for each stack (FrameStack.push), POLICY_BATCH rows a call, the last call
-    padded with copies of its first row."""
+    """The mode of pi for each stack (FrameStack.push), up to POLICY_BATCH a call, each row
+    computed on its own (Model.act_rows): the same actions one stack at a time would get."""
     actions = []
     for start in range(0, len(stacks), POLICY_BATCH):
         chunk = stacks[start:start + POLICY_BATCH]
         padded = chunk + chunk[:1] * (POLICY_BATCH - len(chunk))
         batch = {key: np.concatenate([s[key] for s in padded]) for key in chunk[0]}
-        actions += [to_action(row) for row in model.act(batch)[:len(chunk)]]
+        actions += [to_action(row) for row in model.act_rows(batch, len(chunk))[:len(chunk)]]
     return actions
 
 
