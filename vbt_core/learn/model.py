@@ -130,7 +130,8 @@ class Model:
 
     def act_rows(self, obs: dict, count: int) -> np.ndarray:
         """(B, 5): the mode of pi for the first `count` rows, each row computed on its own (the
-        rest zeros), so that a row's action does not depend on `count` or the other rows."""
+        rest zeros), so that a row's action does not depend on `count`, B or the other rows
+        (tests/core/learn/test_learn_train.py holds act_batch to it)."""
         return np.asarray(_act_rows(self.params, obs, count, self._static))
 
 

@@ -22,7 +22,7 @@ from vbt_core.learn.model import Model
 
 
 POLICY_BATCH = 8
-"""The rows of one act_batch call: one shape, so one compiled program whatever the count."""
+"""The most rows of one act_batch call."""
 
 
 def stack(history: deque) -> dict[str, np.ndarray]:
@@ -58,7 +58,8 @@ def act_batch(model: Model, stacks: list[dict[str, np.ndarray]]) -> list[Action]
     actions = []
     for start in range(0, len(stacks), POLICY_BATCH):
         chunk = stacks[start:start + POLICY_BATCH]
-        padded = chunk + chunk[:1] * (POLICY_BATCH - len(chunk))
+        rows = 1 << (len(chunk) - 1).bit_length()  # 1, 2, 4 or 8: four compiled shapes, not eight
+        padded = chunk + chunk[:1] * (rows - len(chunk))
         batch = {key: np.concatenate([s[key] for s in padded]) for key in chunk[0]}
         actions += [to_action(row) for row in model.act_rows(batch, len(chunk))[:len(chunk)]]
     return actions

@@ -10,7 +10,7 @@ import pytest
 from vbt_core.learn import NetConfig, PolicyActor, TrainConfig, load_model, read_metrics, train
 from vbt_core.learn.encoders import space_to_depth
 from vbt_core.learn.model import Model
-from vbt_core.learn.policy import stack
+from vbt_core.learn.policy import FrameStack, act_batch, stack
 from vbt_core.protocols.runner import EpisodeRunner
 from vbt_core.contract import OBSERVATION_KEYS
 from vbt_core.data import EpisodeArrays, TransitionDataset
@@ -180,3 +180,27 @@ def test_iqls_served_q_is_the_target_network_its_advantage_reads(episodes, full_
     for other in (online, online_encoder):
         assert not np.allclose(model.q(obs, actions), other.q(obs, actions), atol=1e-6)
     assert np.array_equal(model.v(obs), online.v(obs))
+
+
+def test_a_batched_policy_call_gives_each_stack_what_it_gets_alone(full_run):
+    """act_batch (an A/B worker's one call for all its simulators) returns for each stack the
+    action that stack gets alone, however many share the call and in whatever order."""
+    workdir, _ = full_run
+    model = load_model(workdir)
+    env = ShirtGraspEnv(SimConfig(image_height=FRAME, image_width=FRAME, settle_steps=10))
+    try:
+        stacks = []
+        for seed in range(8):
+            frames = FrameStack()
+            observation = env.reset(seed=seed)
+            for _ in range(seed % 3):
+                frames.push(observation)
+                observation = env.step({"dx": 0.01 * seed, "dy": -0.01, "dz": -0.02, "gripper": 0,
+                                        "terminate": 0})[0]
+            stacks.append(frames.push(observation))
+    finally:
+        env.close()
+    alone = [act_batch(model, [s])[0] for s in stacks]
+    for count in (2, 3, 5, 8):
+        assert act_batch(model, stacks[:count]) == alone[:count]
+    assert act_batch(model, stacks[::-1]) == alone[::-1]
