@@ -103,13 +103,14 @@ def results(futures: list[Future]) -> list:
     return [future.result() for future in futures]
 
 
-def policy_actions(models: dict[int, Model], playing: list[Lane]) -> list[Action]:
-    """Each playing lane's next action: one act_batch call per policy for all its rollouts."""
+def policy_actions(models: dict[int, Model], playing: list[Lane], rows: int) -> list[Action]:
+    """Each playing lane's next action: one act_batch call of `rows` rows (the worker's batch:
+    one compiled shape) per policy for all its rollouts."""
     stacks = [lane.rollout.frames.push(lane.rollout.observation) for lane in playing]
     actions: list[Action | None] = [None] * len(playing)
     for checkpoint_id, model in models.items():
-        rows = [i for i, lane in enumerate(playing) if lane.rollout.checkpoint_id == checkpoint_id]
-        for i, action in zip(rows, act_batch(model, [stacks[i] for i in rows])):
+        picked = [i for i, lane in enumerate(playing) if lane.rollout.checkpoint_id == checkpoint_id]
+        for i, action in zip(picked, act_batch(model, [stacks[i] for i in picked], rows)):
             actions[i] = action
     return actions
 
@@ -174,7 +175,7 @@ def run_evaluation(sessions: sessionmaker[Session], job_id: int, params: dict,
                         return
                 time.sleep(1.0)  # others are playing the last ones
                 continue
-            ended = results([lane.step(action) for lane, action in zip(playing, policy_actions(models, playing))])
+            ended = results([lane.step(action) for lane, action in zip(playing, policy_actions(models, playing, len(lanes)))])
             for lane in (lane for lane, done in zip(playing, ended) if done):
                 if store_rollout(sessions, job_id, lane, worker):
                     with sessions() as session:

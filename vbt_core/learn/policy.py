@@ -22,7 +22,7 @@ from vbt_core.learn.model import Model
 
 
 POLICY_BATCH = 8
-"""The most rows of one act_batch call."""
+"""The most rows of one act_batch call (each new row count compiles the policy once more)."""
 
 
 def stack(history: deque) -> dict[str, np.ndarray]:
@@ -52,13 +52,14 @@ def to_action(row: np.ndarray) -> Action:
     return Action(dx, dy, dz, int(round(gripper)), int(round(terminate)))
 
 
-def act_batch(model: Model, stacks: list[dict[str, np.ndarray]]) -> list[Action]:
-    """The mode of pi for each stack (FrameStack.push), up to POLICY_BATCH a call, each row
-    computed on its own (Model.act_rows): the same actions one stack at a time would get."""
+def act_batch(model: Model, stacks: list[dict[str, np.ndarray]], rows: int = POLICY_BATCH) -> list[Action]:
+    """The mode of pi for each stack (FrameStack.push), each row computed on its own
+    (Model.act_rows): the same actions one stack at a time would get. Calls of `rows` rows
+    (at most POLICY_BATCH), padded: one compiled shape for a caller that keeps `rows`."""
+    rows = min(rows, POLICY_BATCH)
     actions = []
-    for start in range(0, len(stacks), POLICY_BATCH):
-        chunk = stacks[start:start + POLICY_BATCH]
-        rows = 1 << (len(chunk) - 1).bit_length()  # 1, 2, 4 or 8: four compiled shapes, not eight
+    for start in range(0, len(stacks), rows):
+        chunk = stacks[start:start + rows]
         padded = chunk + chunk[:1] * (rows - len(chunk))
         batch = {key: np.concatenate([s[key] for s in padded]) for key in chunk[0]}
         actions += [to_action(row) for row in model.act_rows(batch, len(chunk))[:len(chunk)]]

@@ -200,7 +200,8 @@ def test_a_batched_policy_call_gives_each_stack_what_it_gets_alone(full_run):
             stacks.append(frames.push(observation))
     finally:
         env.close()
-    alone = [act_batch(model, [s])[0] for s in stacks]
+    alone = [act_batch(model, [s], rows=1)[0] for s in stacks]
     for count in (2, 3, 5, 8):
-        assert act_batch(model, stacks[:count]) == alone[:count]
-    assert act_batch(model, stacks[::-1]) == alone[::-1]
+        assert act_batch(model, stacks[:count], rows=count) == alone[:count]
+        assert act_batch(model, stacks[:count]) == alone[:count]  # padded to POLICY_BATCH rows
+    assert act_batch(model, stacks[::-1], rows=3) == alone[::-1]
