@@ -1,5 +1,5 @@
 """robosuite's Lift, the anchor of `vbt bench sim`'s side-by-side: run by robosuite's own python
-(a side environment, since robosuite pins its own MuJoCo; README, "Benchmarks"), driven over
+(a side environment, since robosuite pins its own MuJoCo; docs/testing.md), driven over
 stdin by bench/sim.py. A UR5e, a rigid cube, two 96x96 cameras, 10 Hz control, each step a
 random move of 2 cm under robosuite's default controller (OSC on the arm); and the same Lift
 without cameras, to set physics and control apart from rendering.

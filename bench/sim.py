@@ -5,7 +5,7 @@ contact-heavy steps (fingers on the cloth, the cloth lifted off the table) are w
 the bench fails unless every episode lifts the shirt to success.
 
 With `--robosuite PYTHON` (or VBT_BENCH_ROBOSUITE_PYTHON), a python that has robosuite 1.5
-(README, "Benchmarks"): robosuite's Lift (bench/_robosuite_lift.py) steps in a process of its
+(docs/testing.md): robosuite's Lift (bench/_robosuite_lift.py) steps in a process of its
 own, interleaved with ours, as many steps after each of our episodes as that episode took, so
 both see the same machine; `robosuite` holds its rate and `vs_robosuite` ours over it, with the
 cameras and without (ours: everything but the render; theirs: a Lift made without cameras).
