@@ -56,6 +56,8 @@ def sim_config_of(session: Session, checkpoint: Checkpoint) -> SimConfig:
 
 @dataclass
 class Rollout:
+    """Rollout `index` of the job as a lane plays it: its policy, scene and the frames it has seen."""
+
     index: int
     checkpoint_id: int
     seed: int
