@@ -7,6 +7,7 @@ redoes nothing; a study with more seeds reuses the same dataset draws."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import pytest
 from sqlalchemy import func, select
@@ -104,7 +105,16 @@ def test_smoke_study_from_the_shell_and_the_research_page(browser, server, tmp_p
     assert bigger.returncode == 0, bigger.stderr[-3000:]
     drawn = json.loads((tmp_path / "bigger" / "state.json").read_text())["datasets"]
     smoke = state["datasets"]  # drawn at the smoke scale's 240 train steps
-    assert set(drawn) == set(DATASETS) and all(drawn[k]["train_steps"] > smoke[k]["train_steps"] + 80 for k in drawn)
+    assert set(drawn) == set(DATASETS)
+    # The budget is the whole draw's (train and held out): the hold-out splits whole episodes by
+    # count, so a train split alone moves by an episode between draws.
+    size = {k: d["train_steps"] + d["heldout_steps"] for k, d in drawn.items()}
+    assert all(size[k] > smoke[k]["train_steps"] + smoke[k]["heldout_steps"] for k in drawn)
+    with sessions() as session:
+        asked = {k: session.scalar(select(Dataset.spec).where(Dataset.name == d["name"],
+                                                             Dataset.version == d["version"]))["steps"]
+                 for k, d in drawn.items()}
+    assert asked == {k: replace(SCALES["smoke"], train_steps_per_dataset=400).total_steps(k) for k in drawn}
     refused = server.vbt("reproduce", "--scale", "smoke", "--dataset-steps", "0")
     assert refused.returncode != 0 and "--dataset-steps: expected a whole number of steps >= 1" in refused.stderr
     sessions.kw["bind"].dispose()
