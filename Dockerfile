@@ -17,8 +17,12 @@ COPY migrations ./migrations
 COPY alembic.ini ./
 COPY static ./static
 COPY bench ./bench
-# Editable: the app reads static/ and migrations/ beside its code, from /app.
-RUN pip install --no-cache-dir -e '.[postgres]'
+# Editable: the app reads static/ and migrations/ beside its code, from /app. JAX is the CPU
+# build unless the JAX build argument names another (docker-compose.yml's gpu-worker:
+# jax[cuda12], which brings CUDA's libraries as wheels; the host needs only the driver).
+ARG JAX=""
+RUN pip install --no-cache-dir -e '.[postgres]' \
+    && if [ -n "$JAX" ]; then pip install --no-cache-dir "$JAX"; fi
 
 ENV VBT_DATA_DIR=/data
 VOLUME /data

@@ -16,6 +16,16 @@ class Settings(BaseSettings):
     # Any SQLAlchemy URL; PostgreSQL e.g. postgresql+psycopg://user:pw@host/vbt.
     database_url: str = "sqlite:///./vbt-data/vbt.db"
     data_dir: Path = Path("./vbt-data")
+    # Where checkpoints (and exports, study folders) live (app/artifacts.py): empty for data_dir
+    # itself, or s3://bucket/prefix with the endpoint of an S3-compatible server (MinIO) when it
+    # is not AWS's; credentials from AWS_ACCESS_KEY_ID and AWS_SECRET_ACCESS_KEY. With a
+    # bucket, processes on machines that share no disk meet there and in the database, and
+    # data_dir is each one's cache.
+    artifacts_url: str = ""
+    artifacts_endpoint: str = ""
+    # The key of the short-lived download links of exports (app/api/links.py); empty: one drawn
+    # at start, so links die with the process. API replicas behind one address share one.
+    link_secret: str = ""
     # The server: REST API and pages, and the viser cockpit, on loopback by default.
     host: str = "127.0.0.1"
     api_port: int = 8000

@@ -12,11 +12,14 @@ loading ran 1,491-2,276 steps/s after an export and 3,106-5,086 after another lo
 processes started back to back, a load right after a load took 3.96-4.11 s, one started
 3-10 s later 5.3-6.7 s: this VM is slow to touch memory it has not touched lately, and a new
 process reuses what the one before freed. Either way what ran before it, not loading itself,
-set the figure.) Then a real `vbt serve` writes and streams the LeRobot and robomimic exports
-to a client reading in 64 KB pieces, while the server's resident memory is sampled every
-20 ms: server_rss_growth_mb is the largest rise over its resident memory before the first
-request. Fails unless the LeRobot and robomimic exports are at least as fast as loading, and
-the growth stays under 200 MB.
+set the figure.) The robomimic export is also written into the artifact store, timed the same
+way: a folder store on disk and a bucket on an S3-compatible server on loopback (moto's,
+started here), store_*_steps_per_s, writing and uploading. Then a real `vbt serve` on that
+bucket, with its worker, exports LeRobot and robomimic as jobs and streams each file from the
+bucket by its link to a client reading in 64 KB pieces, while the API's resident memory is
+sampled every 20 ms: server_rss_growth_mb is the largest rise over its resident memory before
+the first request. Fails unless the LeRobot and robomimic exports are at least as fast as
+loading, the bucket's within 2x of the folder's, and the growth stays under 200 MB.
 
     vbt bench export [--steps 10000]
 """
@@ -34,13 +37,15 @@ import sys
 import tempfile
 import threading
 import time
+import urllib.error
 import urllib.request
 from pathlib import Path
 
+from app.artifacts import ArtifactStore
 from app.db.datasets import create_dataset
 from app.db.loading import load_dataset
 from app.db.migrate import open_store
-from app.services.export import ExportRequest, plan_export, write_export
+from app.services.export import ExportRequest, export_to_store, plan_export, write_export
 from vbt_core.sim import SimConfig
 
 STORE_BENCH = runpy.run_path(str(Path(__file__).with_name("store.py")))
@@ -50,6 +55,9 @@ ROUNDS = 3  # load and export alternate this often and the best of each counts: 
 COLD_PAUSE_S = 5.0  # between timed processes (the docstring says why)
 EXPORTS = {"lerobot": ExportRequest("bench", "lerobot"), "robomimic": ExportRequest("bench", "robomimic"),
            "lerobot_video": ExportRequest("bench", "lerobot", video=True)}
+STORES = ("store_disk", "store_s3")  # the robomimic export into a folder store, and into the bucket
+S3_ENV = {"AWS_ACCESS_KEY_ID": "bench", "AWS_SECRET_ACCESS_KEY": "bench", "AWS_REGION": "us-east-1"}
+BUCKET = "vbt-bench"
 
 
 def make_store(data_dir: Path, total: int) -> None:
@@ -62,23 +70,50 @@ def make_store(data_dir: Path, total: int) -> None:
     sessions.kw["bind"].dispose()
 
 
-def timed_alone(data_dir: Path, what: str) -> float:
-    """Seconds `what` (load, or an EXPORTS name) takes in a new process of its own."""
+def timed_alone(data_dir: Path, what: str, endpoint: str) -> float:
+    """Seconds `what` (load, an EXPORTS name or a STORES one) takes in a new process of its own."""
     time.sleep(COLD_PAUSE_S)
-    out = subprocess.run([sys.executable, __file__, "--time", what, "--data-dir", str(data_dir)],
-                         check=True, capture_output=True, text=True).stdout
+    out = subprocess.run([sys.executable, __file__, "--time", what, "--data-dir", str(data_dir), "--endpoint", endpoint],
+                         check=True, capture_output=True, text=True, env={**os.environ, **S3_ENV}).stdout
     return json.loads(out.splitlines()[-1])["seconds"]
 
 
-def time_here(data_dir: Path, what: str) -> float:
+def time_here(data_dir: Path, what: str, endpoint: str) -> float:
     sessions = open_store(f"sqlite:///{data_dir / 'vbt.db'}")
     out = data_dir.parent / "out" / what
+    store = None
+    if what in STORES:  # a new object each time (the folder, or a prefix of the bucket)
+        url = str(out) if what == "store_disk" else f"s3://{BUCKET}/{time.time_ns()}"
+        store = ArtifactStore(url, data_dir.parent / "cache", endpoint)
     start = time.perf_counter()
     if what == "load":
         load_both_splits(sessions)
+    elif store is not None:
+        export_to_store(sessions, EXPORTS["robomimic"], store)
     else:
         write_export(sessions, EXPORTS[what], out)
     return time.perf_counter() - start
+
+
+def start_s3(root: Path) -> tuple[subprocess.Popen, str]:
+    """moto's S3 server on loopback (a dev dependency, as for the tests), with the bucket made."""
+    import boto3
+
+    port = free_port()
+    process = subprocess.Popen([str(Path(sys.executable).with_name("moto_server")), "-H", "127.0.0.1", "-p", str(port)],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    endpoint = f"http://127.0.0.1:{port}"
+    for _ in range(300):
+        try:
+            urllib.request.urlopen(endpoint, timeout=1)
+            break
+        except urllib.error.HTTPError:
+            break
+        except OSError:
+            time.sleep(0.1)
+    boto3.client("s3", endpoint_url=endpoint, region_name="us-east-1", aws_access_key_id="bench",
+                 aws_secret_access_key="bench").create_bucket(Bucket=BUCKET)
+    return process, endpoint
 
 
 def load_both_splits(sessions) -> int:
@@ -107,11 +142,12 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def serve(root: Path) -> tuple[subprocess.Popen, str]:
+def serve(root: Path, endpoint: str) -> tuple[subprocess.Popen, str]:
     api_port, cockpit_port = free_port(), free_port()
-    env = {**os.environ, "VBT_DATA_DIR": str(root / "vbt-data"),
-           "VBT_DATABASE_URL": f"sqlite:///{root / 'vbt-data' / 'vbt.db'}"}
-    process = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--no-worker", "--api-port", str(api_port),
+    env = {**os.environ, **S3_ENV, "VBT_DATA_DIR": str(root / "vbt-data"),
+           "VBT_DATABASE_URL": f"sqlite:///{root / 'vbt-data' / 'vbt.db'}",
+           "VBT_ARTIFACTS_URL": f"s3://{BUCKET}/served", "VBT_ARTIFACTS_ENDPOINT": endpoint}
+    process = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--api-port", str(api_port),
                                 "--cockpit-port", str(cockpit_port)], cwd=root, env=env,
                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     api = f"http://127.0.0.1:{api_port}"
@@ -125,8 +161,8 @@ def serve(root: Path) -> tuple[subprocess.Popen, str]:
     raise RuntimeError("vbt serve did not come up")
 
 
-def stream_through_server(root: Path) -> dict:
-    process, api = serve(root)
+def stream_through_server(root: Path, endpoint: str) -> dict:
+    process, api = serve(root, endpoint)
     token = (root / "vbt-data" / "admin-token").read_text().strip()
     peak, done = [0.0], threading.Event()
 
@@ -135,24 +171,36 @@ def stream_through_server(root: Path) -> dict:
             peak[0] = max(peak[0], rss_mb(process.pid))
             time.sleep(0.02)
 
-    def get(path: str) -> int:
-        request = urllib.request.Request(api + path, headers={"Authorization": f"Bearer {token}"})
+    def call(path: str, body: dict | None = None) -> dict:
+        request = urllib.request.Request(api + path, data=None if body is None else json.dumps(body).encode(),
+                                         headers={"Authorization": f"Bearer {token}", "Content-Type": "application/json"})
+        with urllib.request.urlopen(request, timeout=60) as response:
+            return json.loads(response.read())
+
+    def stream(link: str) -> int:  # as a browser follows the link: no token
         size = 0
-        with urllib.request.urlopen(request, timeout=1800) as response:
+        with urllib.request.urlopen(api + link, timeout=1800) as response:
             while piece := response.read(1 << 16):
                 size += len(piece)
         return size
 
     try:
-        get("/api/datasets")
+        call("/api/datasets")
         baseline = rss_mb(process.pid)
         sampler = threading.Thread(target=sample, daemon=True)
         sampler.start()
         sizes, seconds = {}, {}
         for fmt in ("lerobot", "robomimic"):
             start = time.perf_counter()
-            sizes[fmt] = get(f"/api/datasets/bench/export?format={fmt}")
-            seconds[fmt] = time.perf_counter() - start
+            job = call("/api/datasets/bench/exports", {"format": fmt})
+            while job["status"] in ("queued", "running"):
+                time.sleep(0.5)
+                job = call(f"/api/datasets/bench/exports/{job['id']}")
+            assert job["status"] == "done", job
+            written = time.perf_counter()
+            sizes[fmt] = stream(job["download"])
+            assert sizes[fmt] == job["bytes"], f"{fmt}: streamed {sizes[fmt]} of {job['bytes']} bytes"
+            seconds[fmt] = {"job": round(written - start, 2), "stream": round(time.perf_counter() - written, 2)}
         done.set()
         sampler.join()
     finally:
@@ -161,41 +209,47 @@ def stream_through_server(root: Path) -> dict:
     return {"server_rss_before_mb": round(baseline, 1), "server_rss_peak_mb": round(peak[0], 1),
             "server_rss_growth_mb": round(peak[0] - baseline, 1),
             "streamed_mb": {fmt: round(size / 2**20, 1) for fmt, size in sizes.items()},
-            "write_and_stream_s": {fmt: round(s, 2) for fmt, s in seconds.items()}}
+            "served_from": "s3 bucket (moto on loopback)", "job_and_stream_s": seconds}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=10_000, help="steps in the dataset")
-    parser.add_argument("--time", choices=["load", *EXPORTS], help=argparse.SUPPRESS)  # one timing, in this process
+    parser.add_argument("--time", choices=["load", *EXPORTS, *STORES], help=argparse.SUPPRESS)  # one timing, here
     parser.add_argument("--data-dir", type=Path, help=argparse.SUPPRESS)
+    parser.add_argument("--endpoint", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.time:
-        print(json.dumps({"seconds": time_here(args.data_dir, args.time)}))
+        print(json.dumps({"seconds": time_here(args.data_dir, args.time, args.endpoint)}))
         return
     total = max(EPISODE_STEPS, args.steps // EPISODE_STEPS * EPISODE_STEPS)
     root = Path(tempfile.mkdtemp(prefix="vbt-bench-export-"))
     data_dir = root / "vbt-data"
+    s3, endpoint = start_s3(root)
     try:
         make_store(data_dir, total)
         loaded = dataset_steps(data_dir)
-        load_s, export_s, sizes = [], {name: [] for name in EXPORTS}, {}
+        load_s, export_s, sizes = [], {name: [] for name in (*EXPORTS, *STORES)}, {}
         for round_ in range(ROUNDS):
-            load_s.append(timed_alone(data_dir, "load"))
-            for name, request in EXPORTS.items():
-                if request.video and round_:
+            load_s.append(timed_alone(data_dir, "load", endpoint))
+            for name in (*EXPORTS, *STORES):
+                if name in EXPORTS and EXPORTS[name].video and round_:
                     continue  # not compared with loading: once is enough
-                export_s[name].append(timed_alone(data_dir, name))
+                export_s[name].append(timed_alone(data_dir, name, endpoint))
                 out = root / "out" / name
-                sizes[name] = sum(p.stat().st_size for p in out.rglob("*")) if out.is_dir() else out.stat().st_size
+                if name in EXPORTS:
+                    sizes[name] = sum(p.stat().st_size for p in out.rglob("*")) if out.is_dir() else out.stat().st_size
             shutil.rmtree(root / "out")
-        server = stream_through_server(root)
+        server = stream_through_server(root, endpoint)
     finally:
+        s3.terminate()
+        s3.wait(timeout=30)
         shutil.rmtree(root, ignore_errors=True)
     result = {
         "steps": loaded, "frame_size": [96, 96], "rounds": ROUNDS, "each_in_a_new_process": True,
         "load_for_training_steps_per_s": round(loaded / min(load_s), 1),
-        **{f"export_{name}_steps_per_s": round(total / min(s), 1) for name, s in export_s.items()},
+        **{f"export_{name}_steps_per_s": round(total / min(s), 1) for name, s in export_s.items() if name in EXPORTS},
+        **{f"{name}_robomimic_steps_per_s": round(total / min(s), 1) for name, s in export_s.items() if name in STORES},
         "export_mb": {name: round(size / 2**20, 1) for name, size in sizes.items()},
         **server,
     }
@@ -203,6 +257,8 @@ def main() -> None:
     for name in ("lerobot", "robomimic"):
         assert result[f"export_{name}_steps_per_s"] >= result["load_for_training_steps_per_s"], \
             f"{name} export is slower than loading for training"
+    assert result["store_s3_robomimic_steps_per_s"] >= 0.5 * result["store_disk_robomimic_steps_per_s"], \
+        "writing into the bucket is over 2x slower than into a folder"
     assert result["server_rss_growth_mb"] < RSS_LIMIT_MB, f"the server grew by {result['server_rss_growth_mb']} MB"
 
 

@@ -183,6 +183,42 @@ def live_server(tmp_path_factory):
     server.stop()
 
 
+@pytest.fixture(scope="session")
+def s3_endpoint():
+    """An S3-compatible server on loopback: the one scripts/test-s3.sh started (CI), or moto's
+    in this process. Moto, not MinIO: MinIO's server comes from its own site, which CI cannot
+    reach; moto installs from PyPI and speaks S3's REST API (multipart uploads, Range reads)."""
+    if os.environ.get("VBT_TEST_S3_ENDPOINT"):
+        yield os.environ["VBT_TEST_S3_ENDPOINT"]
+        return
+    from moto.server import ThreadedMotoServer
+
+    port = free_port()
+    server = ThreadedMotoServer(ip_address="127.0.0.1", port=port, verbose=False)
+    server.start()
+    yield f"http://127.0.0.1:{port}"
+    server.stop()
+
+
+S3_CREDENTIALS = {"AWS_ACCESS_KEY_ID": "test", "AWS_SECRET_ACCESS_KEY": "test", "AWS_REGION": "us-east-1"}
+
+
+@pytest.fixture
+def s3_env(s3_endpoint, monkeypatch):
+    """The VBT_ and AWS_ variables of an artifact store in a new bucket of its own, set in this
+    process too (a test's processes pass them on)."""
+    import boto3
+
+    bucket = f"vbt-{os.getpid()}-{time.monotonic_ns()}"
+    boto3.client("s3", endpoint_url=s3_endpoint, **{k.lower(): v for k, v in S3_CREDENTIALS.items()
+                                                     if k != "AWS_REGION"}, region_name="us-east-1"
+                 ).create_bucket(Bucket=bucket)
+    env = {"VBT_ARTIFACTS_URL": f"s3://{bucket}/lab", "VBT_ARTIFACTS_ENDPOINT": s3_endpoint, **S3_CREDENTIALS}
+    for key, value in env.items():
+        monkeypatch.setenv(key, value)
+    return env
+
+
 @pytest.fixture(scope="module")
 def browser():
     from playwright.sync_api import sync_playwright

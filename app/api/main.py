@@ -10,8 +10,8 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from app.api import errors
 from app.api.body_limit import BodyLimit
-from app.api.routes import (audit, checkpoints, datasets, episodes, evaluations, health, jobs, labels, research, review,
-                            users)
+from app.api.routes import (audit, checkpoints, datasets, episodes, evaluations, exports, health, jobs, labels, research,
+                            review, users)
 from app.settings import get_settings
 
 STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
@@ -23,7 +23,8 @@ def create_app(sessions: sessionmaker[Session], cockpit_url: str = "") -> FastAP
     app.add_middleware(BodyLimit, max_bytes=get_settings().max_body_bytes)
     app.state.sessions = sessions
     app.state.cockpit_url = cockpit_url
-    for module in (health, users, audit, episodes, review, labels, datasets, jobs, checkpoints, evaluations, research):
+    for module in (health, users, audit, episodes, review, labels, datasets, exports, jobs, checkpoints, evaluations,
+                   research):
         app.include_router(module.router, prefix="/api")
 
     @app.get("/api/config", tags=["health"])

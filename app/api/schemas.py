@@ -14,6 +14,7 @@ from pydantic import (AfterValidator, AliasPath, BaseModel, ConfigDict, Field, P
 
 from app.db.models import (EPISODE_STATUSES, JOB_KINDS, JOB_STATUSES, LABEL_SOURCES, PROTOCOLS, ROLES, SPLITS, Dataset,
                            Job, as_utc)
+from app.services.export import EXPORT_SPLITS, FORMATS
 from vbt_core.data.mixing import check_mix
 from vbt_core.study.plan import SCALES
 
@@ -284,6 +285,31 @@ class DatasetDetail(DatasetOut):
     """One dataset version in full (`GET /datasets/{name}`)."""
     episodes: list[DatasetEpisodeOut] = Field(description="a page of them (limit, offset; X-Total-Count: "
                                                           "all), train first, then held out, each by id")
+
+
+class ExportIn(Body):
+    format: Literal[*FORMATS] = Field(description="; ".join(f"{k}: {v}" for k, v in FORMATS.items()))
+    split: Literal[*EXPORT_SPLITS] = "all"
+    version: int | None = Field(None, ge=1, le=MAX_ID, description="default: the latest")
+    video: StrictBool = Field(False, description="lerobot only: an mp4 per camera instead of PNG images")
+
+
+class ExportOut(BaseModel):
+    """An export job (`POST /datasets/{name}/exports`): its progress, then its file's link."""
+    id: int
+    dataset: str
+    version: int
+    format: str
+    split: str
+    video: bool
+    status: JobStatus
+    progress: float
+    error: str | None
+    file_name: str | None = Field(description="once done")
+    bytes: int | None = Field(description="once done")
+    download: str | None = Field(description="once done: the file's link, which needs no token and answers Range "
+                                             "requests, good until download_expires_at")
+    download_expires_at: UTCDatetime | None
 
 
 class Error(BaseModel):

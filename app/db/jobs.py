@@ -131,15 +131,16 @@ def count_jobs(session: Session, kind: str | None = None) -> int:
 
 
 def add_checkpoint(session: Session, job_id: int | None, dataset: str, version: int, config: dict,
-                   step: int, path: str) -> Checkpoint:
+                   step: int, path: str, artifact: str) -> Checkpoint:
     """The checkpoint row for (path, step) of a run of `config` (TrainConfig.to_dict()),
-    created once (a re-run job finds it)."""
+    created once (a re-run job finds it), loaded from `artifact` (uploaded before)."""
     found = session.scalar(select(Checkpoint).where(Checkpoint.path == path, Checkpoint.step == step))
     if found is None:
         found = Checkpoint(job_id=job_id, dataset=dataset, dataset_version=version, algo=config["algo"],
                            preset=config["preset"], step=step, path=path, config=config)
         session.add(found)
-        session.flush()
+    found.artifact = artifact
+    session.flush()
     return found
 
 

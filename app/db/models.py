@@ -344,7 +344,7 @@ class AuditEvent(Base):
 # expired) with one guarded UPDATE; `attempt` is bumped by each claim, and every later write
 # of the claimant is guarded by (worker, attempt), so a worker that lost its job (cancelled,
 # or re-claimed after a stall) can never overwrite its successor.
-JOB_KINDS = ("train", "analyze", "evaluate", "reproduce", "success")
+JOB_KINDS = ("train", "analyze", "evaluate", "reproduce", "success", "export")
 JOB_STATUSES = ("queued", "running", "done", "failed", "cancelled")
 
 
@@ -385,8 +385,9 @@ class Worker(Base):
 
 
 class Checkpoint(Base):
-    """A trained model: the run directory it lives in and the step it was saved at; a train
-    job's checkpoint is the one with its job_id."""
+    """A trained model: the run directory it was trained in, the step it was saved at and the
+    artifact (app/artifacts.py) any process loads it from; a train job's checkpoint is the one
+    with its job_id."""
 
     __tablename__ = "checkpoints"
     __table_args__ = (UniqueConstraint("path", "step"),)
@@ -399,6 +400,9 @@ class Checkpoint(Base):
     preset: Mapped[str] = mapped_column(String(16))
     step: Mapped[int] = mapped_column(Integer)
     path: Mapped[str] = mapped_column(String(1024))
+    # The key of its tar in the artifact store; None for rows made before the store (their
+    # path is read instead, on the machine that trained them).
+    artifact: Mapped[str | None] = mapped_column(String(256))
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     # The TrainConfig it was trained with (TrainConfig.to_dict()); None for rows made before.
     config: Mapped[dict[str, Any] | None]

@@ -12,6 +12,7 @@ import numpy as np
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from app.artifacts import checkpoint_workdir
 from app.db.loading import load_transitions
 from app.db.models import Checkpoint, Dataset, DatasetEpisode, Episode, KeyEvent
 from app.db.queries import dataset_episode_ids, get_dataset
@@ -62,10 +63,10 @@ def episodes_values(session: Session, models: list[Model], episode_ids: list[int
 
 def model_of(checkpoint: Checkpoint) -> Model:
     """The checkpoint's model, from a small in-process cache (loading and compiling are slow)."""
-    key = (checkpoint.path, checkpoint.step)
+    key = (checkpoint.path, checkpoint.step, checkpoint.artifact)
     with _lock:
         if key not in _models:
-            _models[key] = load_model(checkpoint.path, checkpoint.step)
+            _models[key] = load_model(checkpoint_workdir(checkpoint), checkpoint.step)
             while len(_models) > CACHED_MODELS:
                 _models.popitem(last=False)
         _models.move_to_end(key)

@@ -26,6 +26,7 @@ from sqlalchemy import update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
+from app.artifacts import checkpoint_workdir
 from app.db import rollouts
 from app.db.label_queue import enqueue
 from app.db.models import Checkpoint, Episode, EvaluationEpisode, LabelRequest
@@ -156,7 +157,7 @@ def run_evaluation(sessions: sessionmaker[Session], job_id: int, params: dict,
     with sessions() as session:
         checkpoints = {i: session.get(Checkpoint, i) for i in ids}
         configs = {i: sim_config_of(session, c) for i, c in checkpoints.items()}
-    models = {i: load_model(c.path, c.step) for i, c in checkpoints.items()}
+    models = {i: load_model(checkpoint_workdir(c), c.step) for i, c in checkpoints.items()}
     lanes = [Lane(sessions) for _ in range(max(1, batch))]
     try:
         while True:

@@ -5,9 +5,10 @@ Episodes are read a few at a time and written as they come (vbt_core.data.lerobo
 `.partial-<pid>-<random>` path beside the destination and renamed into place when complete:
 an export that is interrupted (client gone, process killed) leaves only a partial path,
 which nothing serves and a later export clears once its process is gone. The API's exports
-are kept under <data_dir>/exports/, one file per dataset version, split, format (and video),
-so a second request streams the file the first one wrote; datasets never change, so neither
-do their exports.
+are jobs (app/worker/export.py): a worker writes each into the artifact store as exports/<file>
+(under <data_dir>/exports/ with the default store), one per dataset version, split, format
+(and video), so a second request is served the object the first one wrote; datasets never
+change, so neither do their exports.
 """
 
 from __future__ import annotations
@@ -25,12 +26,12 @@ from pathlib import Path
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
+from app.artifacts import ArtifactStore
 from app.db.datasets import dataset_members
 from app.db.loading import episodes_spec
 from app.db.models import SPLITS, Dataset, Episode
 from app.db.queries import get_dataset
 from app.db.stored_episodes import stored_episodes
-from app.settings import get_settings
 from vbt_core.data.lerobot import CODEBASE_VERSION, LeRobotWriter, whole_fps
 from vbt_core.data.robomimic import RobomimicWriter
 from vbt_core.data.stored_episode import StoredEpisode
@@ -174,29 +175,40 @@ def write_export(sessions: sessionmaker[Session], request: ExportRequest, dest: 
     return plan
 
 
-def cached_export(sessions: sessionmaker[Session], request: ExportRequest) -> Path:
-    """The export as one file under <data_dir>/exports/ (LeRobot's folder zipped, stored:
-    its PNGs are compressed already), written on the first request and reused after."""
-    directory = get_settings().data_dir / "exports"
-    directory.mkdir(parents=True, exist_ok=True)
+def export_to_store(sessions: sessionmaker[Session], request: ExportRequest, store: ArtifactStore,
+                    progress: Callable[[float], None] | None = None) -> dict:
+    """The export as one object, exports/<file name>, in the artifact store (LeRobot's folder
+    zipped, stored: its PNGs are compressed already): written in this process's cache, uploaded
+    whole, reused when there. {"artifact", "file_name", "bytes", "steps"}."""
     with sessions() as session:
         plan = plan_export(session, request)
-        path = directory / plan.file_name(request)
-        if path.exists():
-            return path
-        _clear_abandoned(directory)
-        partial, folder = _partial(path), _partial(path.with_suffix(""))
-        try:
-            if request.format == "lerobot":
-                _write(session, request, plan, folder, None)
-                _zip(folder, partial, top=path.stem)
-            else:
-                _write(session, request, plan, partial, None)
-            partial.rename(path)
-        finally:
-            _remove(partial)
-            _remove(folder)
-    return path
+        name = plan.file_name(request)
+        key = f"exports/{name}"
+        if not store.exists(key):
+            directory = store.cache_dir / "exports"
+            directory.mkdir(parents=True, exist_ok=True)
+            _clear_abandoned(directory)
+            written = 0
+
+            def count(steps: int) -> None:
+                nonlocal written
+                written += steps
+                if progress is not None:
+                    progress(0.9 * written / plan.steps)
+
+            path = directory / name
+            partial, folder = _partial(path), _partial(path.with_suffix(""))
+            try:
+                if request.format == "lerobot":
+                    _write(session, request, plan, folder, count)
+                    _zip(folder, partial, top=path.stem)
+                else:
+                    _write(session, request, plan, partial, count)
+                store.put_file(key, partial)
+            finally:
+                _remove(partial)
+                _remove(folder)
+    return {"artifact": key, "file_name": name, "bytes": store.size(key), "steps": plan.steps}
 
 
 def _zip(folder: Path, dest: Path, top: str) -> None:

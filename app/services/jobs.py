@@ -14,6 +14,7 @@ from app.db.jobs import create_job
 from app.db.models import Checkpoint, Episode, Job
 from app.db.queries import get_dataset
 from app.services.evaluation import assignment
+from app.services.export import ExportRequest, plan_export
 from app.services.training import check_trainable, train_config
 from vbt_core.learn.algorithms import ALGORITHMS
 from vbt_core.learn.success_model import SuccessConfig
@@ -75,10 +76,31 @@ def success_params(session: Session, values: dict[str, Any]) -> dict:
     return values
 
 
+def export_params(session: Session, values: dict[str, Any]) -> dict:
+    """{"dataset", "version" (resolved), "format", "split", "video", "steps"}: checked as an
+    ExportRequest and planned now, so a split with nothing in it is refused, not failed later."""
+    request = ExportRequest(values["dataset"], values["format"], values.get("split", "all"), values.get("version"),
+                            values.get("video", False))
+    plan = plan_export(session, request)
+    return {"dataset": plan.dataset.name, "version": plan.dataset.version, "format": request.format,
+            "split": request.split, "video": request.video, "steps": plan.steps}
+
+
 PARAMS: dict[str, Callable[[Session, dict[str, Any]], dict]] = {
     "train": train_params, "evaluate": evaluate_params, "reproduce": reproduce_params, "analyze": analyze_params,
-    "success": success_params}
+    "success": success_params, "export": export_params}
 
 
 def submit_job(session: Session, kind: str, values: dict[str, Any], user_id: int | None = None) -> Job:
     return create_job(session, kind, PARAMS[kind](session, values), user_id)
+
+
+def request_export(session: Session, values: dict[str, Any], user_id: int | None = None) -> tuple[Job, bool]:
+    """(job, created): the export job for these values; one asked for before and not failed or
+    cancelled (queued, running or done) is reused: an export never changes."""
+    params = export_params(session, values)
+    for job in session.scalars(select(Job).where(Job.kind == "export", Job.status.in_(("queued", "running", "done")))
+                               .order_by(Job.id.desc())):
+        if job.params == params:
+            return job, False
+    return create_job(session, "export", params, user_id), True

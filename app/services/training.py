@@ -1,6 +1,6 @@
 """Training on a stored dataset: the one path `vbt train` and the worker's train job share,
-checkpoint registration included, so a model trained from the shell reaches the research
-page and evaluation as one trained by a job does.
+checkpoint upload and registration included, so a model trained from the shell reaches the
+research page and evaluation (on any machine) as one trained by a job does.
 
 The run directory is named by the dataset, its version and the config (`run_dir`), so a job
 claimed again after its worker died, or a command run again, resumes from that run's last
@@ -18,6 +18,7 @@ from typing import Any
 
 from sqlalchemy.orm import Session, sessionmaker
 
+from app.artifacts import artifact_store
 from app.db.datasets import failure_count
 from app.db.jobs import add_checkpoint
 from app.db.loading import load_dataset
@@ -75,9 +76,10 @@ def train_on_dataset(sessions: sessionmaker[Session], data_dir: Path, dataset: s
     checkpoints = Checkpoints(workdir, create=False)
     step = checkpoints.latest_step()
     checkpoints.close()
+    artifact = artifact_store().put_checkpoint(workdir, step)  # whole in the store before it is registered
     with sessions.begin() as session:
         return add_checkpoint(session, job_id, dataset, version, config.to_dict(), step,
-                              str(workdir.resolve()))
+                              str(workdir.resolve()), artifact)
 
 
 def run_train_job(sessions: sessionmaker[Session], data_dir: Path, job: Job,

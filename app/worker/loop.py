@@ -18,19 +18,20 @@ from app.settings import Settings
 from app.worker.context import Handler, JobContext, JobLost
 
 
-RUNNABLE_KINDS = ("train", "evaluate", "reproduce", "analyze", "success")  # what handlers() runs
+RUNNABLE_KINDS = ("train", "evaluate", "reproduce", "analyze", "success", "export")  # what handlers() runs
 
 
 def handlers() -> dict[str, Handler]:
     # Imported here: they pull in JAX and MuJoCo, which `vbt serve` itself never needs.
     from app.worker.analyze import analyze_job
     from app.worker.evaluate import evaluate_job
+    from app.worker.export import export_job
     from app.worker.reproduce import reproduce_job
     from app.worker.success import success_job
     from app.worker.train import run_training
 
     return {"train": run_training, "evaluate": evaluate_job, "reproduce": reproduce_job, "analyze": analyze_job,
-            "success": success_job}
+            "success": success_job, "export": export_job}
 
 
 def _orphaned(settings: Settings) -> bool:

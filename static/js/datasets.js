@@ -1,26 +1,28 @@
-// The datasets table (research and datasets pages): every version with how it was drawn, and Export buttons that
-// download it as LeRobot v3.0 (a zip of its folder) or robomimic HDF5. A download cannot send
-// the token from a plain link, so it is fetched with the token and handed to the browser whole.
-import { $, api, row, token } from "./api.js";
+// The datasets table (research and datasets pages): every version with how it was drawn, and Export buttons for
+// LeRobot v3.0 (a zip of its folder) or robomimic HDF5. An export is a job a worker writes into the artifact
+// store; the button shows its progress, then hands the browser its signed link (a plain link sends no token),
+// which the browser streams to disk, and which a broken download resumes from.
+import { $, api, row } from "./api.js";
 
 const FORMATS = { lerobot: "LeRobot v3.0", robomimic: "robomimic" };
+const POLL_MS = 500;
 
 async function download(dataset, format, split, status) {
-  status.textContent = "exporting…";
-  const query = new URLSearchParams({ format, split, version: dataset.version });
-  const response = await fetch(`/api/datasets/${encodeURIComponent(dataset.name)}/export?${query}`,
-    { headers: { Authorization: `Bearer ${token()}` } });
-  if (!response.ok) {
-    status.textContent = `failed: ${(await response.json()).detail}`;
+  const exports = `/datasets/${encodeURIComponent(dataset.name)}/exports`;
+  let job = await api(exports, { method: "POST", body: JSON.stringify({ format, split, version: dataset.version }) });
+  while (job.status === "queued" || job.status === "running") {
+    status.textContent = job.status === "queued" ? "queued" : `exporting ${Math.round(job.progress * 100)}%`;
+    await new Promise((resolve) => setTimeout(resolve, POLL_MS));
+    job = await api(`${exports}/${job.id}`);
+  }
+  if (job.status !== "done") {
+    status.textContent = `failed: ${job.error || job.status}`;
     return;
   }
-  const name = /filename="([^"]+)"/.exec(response.headers.get("content-disposition") || "")?.[1] || "export";
-  const link = Object.assign(document.createElement("a"), { href: URL.createObjectURL(await response.blob()), download: name });
-  document.body.append(link);
+  const link = Object.assign(document.createElement("a"),
+    { href: job.download, download: job.file_name, textContent: `download ${job.file_name}` });
+  status.replaceChildren(link);
   link.click();
-  link.remove();
-  setTimeout(() => URL.revokeObjectURL(link.href), 60_000);
-  status.textContent = `downloaded ${name}`;
 }
 
 function exportCell(dataset) {

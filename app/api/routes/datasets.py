@@ -1,24 +1,22 @@
 """Datasets for researchers: every version, a preview of one before it is drawn, drawing it,
-one version in full, and its export as LeRobot
-v3.0 (a zip of the dataset folder) or robomimic HDF5, streamed from the file the first
-request for that version, split and format wrote (app/services/export.py)."""
+one version in full, and its export as LeRobot v3.0 (a zip of the dataset folder) or
+robomimic HDF5: a job a worker writes into the artifact store (app/services/export.py), whose
+file routes/exports.py serves."""
 
 from __future__ import annotations
 
-from typing import Literal
-
-from fastapi import APIRouter, HTTPException, Query, Request, Response, status
-from fastapi.responses import FileResponse
+from fastapi import APIRouter, HTTPException, Query, Response, status
 from sqlalchemy.exc import IntegrityError
 
-from app.api.deps import MAX_ID, DatasetName, PageDep, ResearcherUser, SessionDep
-from app.api.schemas import DatasetCreate, DatasetDetail, DatasetOut, DatasetPreview, DatasetRequest
+from app.api.deps import MAX_ID, DatasetName, DbId, PageDep, ResearcherUser, SessionDep
+from app.api.routes.exports import export_out
+from app.api.schemas import DatasetCreate, DatasetDetail, DatasetOut, DatasetPreview, DatasetRequest, ExportIn, ExportOut
 from app.db.datasets import create_dataset, dataset_members, preview_dataset
+from app.db.models import Job
 from app.db.queries import get_dataset, list_datasets
-from app.services.export import EXPORT_SPLITS, FORMATS, ExportRequest, cached_export
+from app.services.jobs import request_export
 
 router = APIRouter(prefix="/datasets", tags=["datasets"])
-MEDIA_TYPES = {"lerobot": "application/zip", "robomimic": "application/x-hdf5"}
 
 
 def _not_found(error: LookupError) -> HTTPException:
@@ -63,17 +61,27 @@ def dataset(name: DatasetName, session: SessionDep, _: ResearcherUser, page: Pag
     return {**DatasetOut.model_validate(found).model_dump(), "episodes": page.of(response, dataset_members(session, found))}
 
 
-@router.get("/{name}/export", response_class=FileResponse,
-            responses={200: {"content": {media: {} for media in MEDIA_TYPES.values()}}})
-def export(name: DatasetName, request: Request, _: ResearcherUser,
-           format_: Literal[*FORMATS] = Query(alias="format", description="; ".join(f"{k}: {v}" for k, v in FORMATS.items())),
-           split: Literal[*EXPORT_SPLITS] = Query("all"),
-           version: int | None = Query(None, ge=1, le=MAX_ID, description="default: the latest"),
-           video: bool = Query(False, description="lerobot only: an mp4 per camera instead of PNG images")):
+@router.post("/{name}/exports", response_model=ExportOut, status_code=status.HTTP_202_ACCEPTED,
+             responses={200: {"model": ExportOut, "description": "the same export asked for before (queued, "
+                                                                 "running or done), reused"}})
+def create_export(name: DatasetName, body: ExportIn, session: SessionDep, user: ResearcherUser, response: Response):
+    """Queue the export for a worker to write into the artifact store (202), or the same one
+    asked for before (200); poll `GET .../exports/{id}` for its progress and then its link."""
     try:
-        path = cached_export(request.app.state.sessions, ExportRequest(name, format_, split, version, video))
+        job, created = request_export(session, {**body.model_dump(), "dataset": name}, user.id)
     except LookupError as error:
         raise _not_found(error) from None
     except ValueError as error:
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_ENTITY, str(error)) from None
-    return FileResponse(path, media_type=MEDIA_TYPES[format_], filename=path.name)
+    session.commit()
+    if not created:
+        response.status_code = status.HTTP_200_OK
+    return export_out(job)
+
+
+@router.get("/{name}/exports/{export_id}", response_model=ExportOut)
+def get_export(name: DatasetName, export_id: DbId, session: SessionDep, _: ResearcherUser):
+    job = session.get(Job, export_id)
+    if job is None or job.kind != "export" or job.params["dataset"] != name:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"export {export_id}: no export of dataset {name!r}")
+    return export_out(job)

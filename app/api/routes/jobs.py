@@ -6,15 +6,14 @@ from pathlib import Path
 from typing import Literal
 
 from fastapi import APIRouter, HTTPException, Query, Response, status
-from fastapi.responses import FileResponse
 
 from app.api.deps import DbId, PageDep, ResearcherUser, SessionDep
 from app.api.schemas import JobIn, JobKind, JobOut, StudyOut
+from app.artifacts import artifact_store
 from app.db import jobs
 from app.db.models import Job
 from app.services.jobs import submit_job
-from app.settings import get_settings
-from vbt_core.study.folder import FILES, read_study, study_folder
+from vbt_core.study.folder import FILES, read_study, study_key, study_name
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 
@@ -62,28 +61,31 @@ def cancel(job_id: DbId, session: SessionDep, user: ResearcherUser):
     return job
 
 
-def _study(session, job_id: int) -> tuple[Job, Path]:
+def _study(session, job_id: int) -> tuple[Job, str]:
+    """The reproduce job and its study's key in the artifact store."""
     job = session.get(Job, job_id)
     if job is None or job.kind != "reproduce":
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"job {job_id}: no such reproduce job")
     params = job.params
-    return job, study_folder(get_settings().data_dir, params["scale"], params["seeds"], params["seed"])
+    return job, study_key(study_name(params["scale"], params["seeds"], params["seed"]))
 
 
 @router.get("/{job_id}/study", response_model=StudyOut)
 def study(job_id: DbId, session: SessionDep, _: ResearcherUser):
     """A reproduce job's study: the stages done, and the paper's claims once reported."""
-    job, folder = _study(session, job_id)
-    return {"job_id": job.id, "scale": job.params["scale"], "seeds": job.params["seeds"], **read_study(folder)}
+    job, key = _study(session, job_id)
+    store = artifact_store()
+    found = read_study(lambda name: store.read(f"{key}/{name}"), lambda name: store.exists(f"{key}/{name}"))
+    return {"job_id": job.id, "scale": job.params["scale"], "seeds": job.params["seeds"], **found}
 
 
-@router.get("/{job_id}/study/{name}", response_class=FileResponse,
+@router.get("/{job_id}/study/{name}", response_class=Response,
             responses={200: {"content": {"image/png": {}, "text/markdown": {}, "application/json": {}}}})
 def study_file(job_id: DbId, name: Literal[*FILES], session: SessionDep, _: ResearcherUser):
     """One file of the study's folder: REPORT.md, results.json or a figure."""
-    _, folder = _study(session, job_id)
-    path = folder / name
-    if not path.exists():
+    _, key = _study(session, job_id)
+    data = artifact_store().read(f"{key}/{name}")
+    if data is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"{name}: not written yet")
-    media = {".png": "image/png", ".md": "text/markdown", ".json": "application/json"}[path.suffix]
-    return FileResponse(path, media_type=media)
+    media = {".png": "image/png", ".md": "text/markdown", ".json": "application/json"}[Path(name).suffix]
+    return Response(data, media_type=media)

@@ -33,6 +33,9 @@ def test_upgrade_empty_downgrade_one_step_upgrade_again(db_url):
     assert current_revision(db_url) == head_revision()
     assert table_names(db_url) == TABLES
     downgrade_database(db_url, "-1")
+    assert current_revision(db_url) == "0016"
+    assert "artifact" not in {c["name"] for c in inspect(make_engine(db_url)).get_columns("checkpoints")}
+    downgrade_database(db_url, "-1")
     assert current_revision(db_url) == "0015"
     assert table_names(db_url) == TABLES - SUCCESS
     downgrade_database(db_url, "-1")

@@ -1,0 +1,149 @@
+"""The artifact store: checkpoints, exports and study folders by key, in a local folder (default: VBT_DATA_DIR itself, today's layout) or an S3-compatible bucket
+(VBT_ARTIFACTS_URL=s3://bucket/prefix, VBT_ARTIFACTS_ENDPOINT for MinIO and the like;
+credentials from the usual AWS_* variables). Processes that share no disk meet here and in the
+database; VBT_DATA_DIR is then a cache.
+
+obstore does the talking: a put is atomic (one PUT, or a multipart upload that appears whole
+at its completion; a local put writes a temporary file and renames it), so an object is
+either all there or not there. A checkpoint is an uncompressed tar of orbax's step folder,
+named by its SHA-256: uploaded first, registered after, downloaded into a cache folder keyed
+by the digest and checked against it."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tarfile
+import tempfile
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+
+import obstore
+from obstore.store import LocalStore, from_url
+
+from app.settings import Settings, get_settings
+
+CHUNK = 1 << 20
+
+
+class ArtifactStore:
+    def __init__(self, url: str, cache_dir: Path, endpoint: str | None = None):
+        self.url = url
+        self.cache_dir = Path(cache_dir)
+        if url.startswith("s3://"):
+            config = {"endpoint": endpoint} if endpoint else {}
+            self.store = from_url(url, config=config, client_options={"allow_http": bool(
+                endpoint and endpoint.startswith("http://"))})
+        elif url.startswith("file://") or "://" not in url:
+            folder = Path(url.removeprefix("file://")).absolute()
+            folder.mkdir(parents=True, exist_ok=True)
+            self.store = LocalStore(folder)
+        else:
+            raise ValueError(f"artifacts_url: expected a folder, file:///folder or s3://bucket/prefix, got {url!r}")
+
+    def put_file(self, key: str, path: Path) -> None:
+        """Upload `path` whole as `key` (never visible half-written)."""
+        obstore.put(self.store, key, Path(path))
+
+    def exists(self, key: str) -> bool:
+        try:
+            obstore.head(self.store, key)
+        except FileNotFoundError:
+            return False
+        return True
+
+    def size(self, key: str) -> int:
+        return obstore.head(self.store, key)["size"]
+
+    def stream(self, key: str, start: int = 0, end: int | None = None) -> Iterator[bytes]:
+        """The bytes of `key` from `start` to `end` (exclusive; None: the end), in chunks."""
+        options = {"range": (start, end if end is not None else self.size(key))} if start or end else None
+        yield from (bytes(chunk) for chunk in obstore.get(self.store, key, options=options).stream(CHUNK))
+
+    def download(self, key: str, path: Path) -> None:
+        """`key` into `path`, which appears only once whole."""
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path.parent, prefix=".part-", delete=False) as out:
+            try:
+                for chunk in self.stream(key):
+                    out.write(chunk)
+            except BaseException:
+                os.unlink(out.name)
+                raise
+        os.replace(out.name, path)
+
+    def read(self, key: str) -> bytes | None:
+        """The whole (small) object, or None if there is none."""
+        try:
+            return bytes(obstore.get(self.store, key).bytes())
+        except FileNotFoundError:
+            return None
+
+    # Folders (a study's) ----------------------------------------------------------------------
+
+    def push_folder(self, folder: Path, prefix: str, names: Iterable[str]) -> None:
+        """Upload the files `names` of `folder` that exist, each whole, as prefix/name."""
+        for name in names:
+            if (Path(folder) / name).is_file():
+                self.put_file(f"{prefix}/{name}", Path(folder) / name)
+
+    def pull_folder(self, prefix: str, folder: Path, names: Iterable[str]) -> None:
+        """Download the objects prefix/name missing from `folder` (a study another machine began)."""
+        for name in names:
+            if not (Path(folder) / name).exists() and self.exists(f"{prefix}/{name}"):
+                self.download(f"{prefix}/{name}", Path(folder) / name)
+
+    # Checkpoints ------------------------------------------------------------------------------
+
+    def put_checkpoint(self, workdir: Path, step: int) -> str:
+        """Upload the orbax step folder `workdir`/checkpoints/`step` as one tar; its key."""
+        folder = Path(workdir) / "checkpoints" / str(step)
+        self.cache_dir.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=self.cache_dir, prefix=".part-") as tmp:
+            packed = Path(tmp) / "checkpoint.tar"
+            with tarfile.open(packed, "w") as tar:
+                tar.add(folder, arcname=f"checkpoints/{step}")
+            key = f"checkpoints/{file_digest(packed)}.tar"
+            if not self.exists(key):
+                self.put_file(key, packed)
+        return key
+
+    def checkpoint_dir(self, key: str) -> Path:
+        """A local workdir holding the checkpoint `key` (as load_model reads it), downloaded
+        into the cache once and checked against the digest its key names."""
+        digest = Path(key).stem
+        target = self.cache_dir / "checkpoints" / digest
+        if target.is_dir():
+            return target
+        target.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=target.parent, prefix=".part-") as tmp:
+            packed = Path(tmp) / "checkpoint.tar"
+            self.download(key, packed)
+            if file_digest(packed) != digest:
+                raise ValueError(f"checkpoint {key}: its bytes do not match its digest")
+            unpacked = Path(tmp) / "workdir"
+            with tarfile.open(packed) as tar:
+                tar.extractall(unpacked, filter="data")
+            try:
+                os.rename(unpacked, target)  # another process may have won the race: theirs is the same
+            except OSError:
+                if not target.is_dir():
+                    raise
+        return target
+
+
+def file_digest(path: Path) -> str:
+    with open(path, "rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
+
+
+def artifact_store(settings: Settings | None = None) -> ArtifactStore:
+    settings = settings or get_settings()
+    return ArtifactStore(settings.artifacts_url or str(settings.data_dir), settings.data_dir / "cache",
+                         settings.artifacts_endpoint or None)
+
+
+def checkpoint_workdir(checkpoint) -> Path:
+    """Where load_model reads a Checkpoint row from: its artifact, fetched into this process's
+    cache; a row made before the store, its run directory."""
+    return artifact_store().checkpoint_dir(checkpoint.artifact) if checkpoint.artifact else Path(checkpoint.path)
