@@ -1,4 +1,4 @@
-"""The artifact store: checkpoints, exports and study folders by key, in a local folder (default: VBT_DATA_DIR itself, today's layout) or an S3-compatible bucket
+"""The artifact store: checkpoints, exports, study folders and success models by key, in a local folder (default: VBT_DATA_DIR itself, today's layout) or an S3-compatible bucket
 (VBT_ARTIFACTS_URL=s3://bucket/prefix, VBT_ARTIFACTS_ENDPOINT for MinIO and the like;
 credentials from the usual AWS_* variables). Processes that share no disk meet here and in the
 database; VBT_DATA_DIR is then a cache.
@@ -44,6 +44,9 @@ class ArtifactStore:
     def put_file(self, key: str, path: Path) -> None:
         """Upload `path` whole as `key` (never visible half-written)."""
         obstore.put(self.store, key, Path(path))
+
+    def put_bytes(self, key: str, data: bytes) -> None:
+        obstore.put(self.store, key, data)
 
     def exists(self, key: str) -> bool:
         try:

@@ -418,7 +418,7 @@ class Checkpoint(Base):
 
 class SuccessModel(Base):
     """A success classifier a `success` job trained on decided majority labels
-    (vbt_core/learn/success_model.py): the file it lives in and how it did on the labels it
+    (vbt_core/learn/success_model.py): its key in the artifact store and how it did on the labels it
     never saw (`metrics`). The newest orders the labeling queue and flags the majorities it
     confidently contradicts (migration 0016)."""
 

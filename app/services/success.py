@@ -2,22 +2,20 @@
 on the labels it never saw, registered with a prediction for every complete episode, and the
 majorities it confidently contradicts flagged for review.
 
-Nothing is stored until the end: the model's file is written whole (to a temporary name,
-then renamed), then its row, its predictions and the re-computed flags go in one
-transaction. A crash before that leaves the store as it was, and the job runs again."""
+Nothing is stored until the end: the model's file goes whole into the artifact store, then
+its row, its predictions and the re-computed flags go in one transaction. A crash before that leaves the store as it was, and the job runs again."""
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 import cv2
 import numpy as np
 from sqlalchemy import and_, select
 from sqlalchemy.orm import Session, sessionmaker
 
+from app.artifacts import ArtifactStore
 from app.db.flags import flag_episode
 from app.db.models import CAMERAS, Episode, Frame, Job, SuccessModel, SuccessPrediction
 from app.db.label_quality import share
@@ -55,7 +53,7 @@ def held_out_metrics(p: np.ndarray, majority: np.ndarray, simulator: np.ndarray)
             "calibration_vs_simulator": calibration(p[known], truth) if known.any() else []}
 
 
-def train_success_model(sessions: sessionmaker[Session], data_dir: Path, job: Job,
+def train_success_model(sessions: sessionmaker[Session], store: ArtifactStore, job: Job,
                         report: Callable[..., None]) -> SuccessModel:
     config = SuccessConfig(**job.params)
     with sessions() as session:
@@ -75,15 +73,11 @@ def train_success_model(sessions: sessionmaker[Session], data_dir: Path, job: Jo
     metrics = {**held_out_metrics(fit.out_of_fold, majority, simulator), "predicted": len(others),
                "seconds": round(time.monotonic() - started, 1), "config": config.to_dict()}
 
-    folder = Path(data_dir) / "success-models"
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"job-{job.id}.msgpack"
-    partial = path.with_suffix(".partial")
-    partial.write_bytes(to_bytes(fit))
-    os.replace(partial, path)
+    key = f"success-models/job-{job.id}.msgpack"
+    store.put_bytes(key, to_bytes(fit))
 
     with sessions() as session:
-        model = SuccessModel(job_id=job.id, path=str(path), trained_on=len(ids), metrics=metrics)
+        model = SuccessModel(job_id=job.id, path=key, trained_on=len(ids), metrics=metrics)
         session.add(model)
         session.flush()
         session.add_all(SuccessPrediction(model_id=model.id, episode_id=i, p_success=float(p), out_of_fold=True)

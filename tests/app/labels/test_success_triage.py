@@ -3,11 +3,10 @@ registers it with a prediction per episode, flags the wrong majorities it is sur
 reopen clears the flag), and orders the queue by its certainty without telling a labeler
 which way it leans."""
 
-from pathlib import Path
-
 import pytest
 from sqlalchemy import select, text
 
+from app.artifacts import artifact_store
 from app.auth import add_user
 from app.db import votes
 from app.db.datasets import episode_labels
@@ -15,6 +14,7 @@ from app.db.flags import flag_episode
 from app.db.migrate import open_store
 from app.db.models import EpisodeFlag, Job, SuccessModel, SuccessPrediction, User
 from app.db.success_models import certainty_band, predictions
+from app.settings import Settings
 from tests.app.labels.success_store import build, serve_order, train
 from tests.conftest import new_database
 
@@ -24,7 +24,8 @@ def trained(tmp_path_factory):
     folder = tmp_path_factory.mktemp("success")
     sessions = open_store(new_database(folder))
     built = build(sessions)
-    built["job_id"] = train(sessions, folder / "data")
+    built["data_dir"] = folder / "data"
+    built["job_id"] = train(sessions, built["data_dir"])
     yield sessions, built
     sessions.kw["bind"].dispose()
 
@@ -35,7 +36,8 @@ def test_the_job_registers_a_model_measured_out_of_fold(trained):
         job = session.get(Job, built["job_id"])
         assert job.status == "done", job.error
         model = session.scalar(select(SuccessModel))
-        assert model.job_id == job.id and Path(model.path).is_file() and model.trained_on == 48
+        assert model.job_id == job.id and model.trained_on == 48
+        assert artifact_store(Settings(data_dir=built["data_dir"])).exists(model.path), "the model's file is in the store"
         rows = session.execute(select(SuccessPrediction.episode_id, SuccessPrediction.out_of_fold)).all()
         assert {e for e, oof in rows if oof} == set(built["decided"])
         assert {e for e, oof in rows if not oof} == set(built["undecided"])
