@@ -41,12 +41,9 @@ class ArtifactStore:
         else:
             raise ValueError(f"artifacts_url: expected a folder, file:///folder or s3://bucket/prefix, got {url!r}")
 
-    def put_file(self, key: str, path: Path) -> None:
-        """Upload `path` whole as `key` (never visible half-written)."""
-        obstore.put(self.store, key, Path(path))
-
-    def put_bytes(self, key: str, data: bytes) -> None:
-        obstore.put(self.store, key, data)
+    def put(self, key: str, source: Path | bytes) -> None:
+        """Upload a file (or bytes) whole as `key` (never visible half-written)."""
+        obstore.put(self.store, key, source if isinstance(source, bytes) else Path(source))
 
     def exists(self, key: str) -> bool:
         try:
@@ -88,7 +85,7 @@ class ArtifactStore:
         """Upload the files `names` of `folder` that exist, each whole, as prefix/name."""
         for name in names:
             if (Path(folder) / name).is_file():
-                self.put_file(f"{prefix}/{name}", Path(folder) / name)
+                self.put(f"{prefix}/{name}", Path(folder) / name)
 
     def pull_folder(self, prefix: str, folder: Path, names: Iterable[str]) -> None:
         """Download the objects prefix/name missing from `folder` (a study another machine began)."""
@@ -108,7 +105,7 @@ class ArtifactStore:
                 tar.add(folder, arcname=f"checkpoints/{step}")
             key = f"checkpoints/{file_digest(packed)}.tar"
             if not self.exists(key):
-                self.put_file(key, packed)
+                self.put(key, packed)
         return key
 
     def checkpoint_dir(self, key: str) -> Path:

@@ -204,7 +204,7 @@ def export_to_store(sessions: sessionmaker[Session], request: ExportRequest, sto
                     _zip(folder, partial, top=path.stem)
                 else:
                     _write(session, request, plan, partial, count)
-                store.put_file(key, partial)
+                store.put(key, partial)
             finally:
                 _remove(partial)
                 _remove(folder)

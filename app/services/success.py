@@ -74,7 +74,7 @@ def train_success_model(sessions: sessionmaker[Session], store: ArtifactStore, j
                "seconds": round(time.monotonic() - started, 1), "config": config.to_dict()}
 
     key = f"success-models/job-{job.id}.msgpack"
-    store.put_bytes(key, to_bytes(fit))
+    store.put(key, to_bytes(fit))
 
     with sessions() as session:
         model = SuccessModel(job_id=job.id, path=key, trained_on=len(ids), metrics=metrics)

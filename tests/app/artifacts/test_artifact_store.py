@@ -33,7 +33,7 @@ def run_folder(root: Path, step: int) -> Path:
 def test_a_file_goes_in_whole_and_comes_back_in_ranges(store, tmp_path):
     data = bytes(range(256)) * 9000  # 2.3 MB, over one stream chunk
     (tmp_path / "f.bin").write_bytes(data)
-    store.put_file("exports/f.bin", tmp_path / "f.bin")
+    store.put("exports/f.bin", tmp_path / "f.bin")
     assert store.exists("exports/f.bin") and not store.exists("exports/g.bin")
     assert store.size("exports/f.bin") == len(data)
     assert b"".join(store.stream("exports/f.bin")) == data
