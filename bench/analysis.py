@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import runpy
 import subprocess
@@ -100,7 +101,9 @@ def main() -> None:
     if args.measure:
         return measure(*args.measure)
     total = args.steps // STORE_BENCH["EPISODE_STEPS"] * STORE_BENCH["EPISODE_STEPS"]
-    url = make_store(Path(tempfile.mkdtemp(prefix="vbt-bench-analysis-")), total)
+    root = Path(tempfile.mkdtemp(prefix="vbt-bench-analysis-"))
+    os.environ["VBT_DATA_DIR"] = str(root)  # the artifact store's root, for this process and the measured ones
+    url = make_store(root, total)
     sessions = open_store(url)
     with sessions() as session:
         held_out = session.scalar(select(Dataset.spec)).get("heldout_steps")

@@ -162,6 +162,7 @@ def main() -> None:
     args = parser.parse_args()
     plan = sorted({(1, int(n)) for n in args.batch.split(",")} | {(int(w), 1) for w in args.workers.split(",")})
     root = Path(tempfile.mkdtemp(prefix="vbt-bench-evaluate-"))
+    os.environ["VBT_DATA_DIR"] = str(root)  # the artifact store's root, for this process and its helpers
     sessions, ids = setup(root)
     params = {"checkpoint_ids": ids, "episodes": args.rollouts, "seed": 0, "base_seed": 50_000}
     runs, results = [], []

@@ -183,6 +183,14 @@ def live_server(tmp_path_factory):
     server.stop()
 
 
+@pytest.fixture(scope="session", autouse=True)
+def settings_data_dir(tmp_path_factory):
+    """VBT_DATA_DIR for code run in the test process (the artifact store's default root and
+    every cache): a folder of the session's, never the repository's ./vbt-data. A process a
+    test starts gets its own (server_env)."""
+    os.environ["VBT_DATA_DIR"] = str(tmp_path_factory.mktemp("settings-data-dir"))
+
+
 @pytest.fixture(scope="session")
 def s3_endpoint():
     """An S3-compatible server on loopback: the one scripts/test-s3.sh started (CI), or moto's
