@@ -16,6 +16,7 @@ import os
 import tarfile
 import tempfile
 from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import obstore
@@ -95,14 +96,15 @@ class ArtifactStore:
 
     # Checkpoints ------------------------------------------------------------------------------
 
+    @property
+    def remote(self) -> bool:
+        """A bucket, not this machine's disk: worth copying a run's progress to."""
+        return self.url.startswith("s3://")
+
     def put_checkpoint(self, workdir: Path, step: int) -> str:
-        """Upload the orbax step folder `workdir`/checkpoints/`step` as one tar; its key."""
-        folder = Path(workdir) / "checkpoints" / str(step)
-        self.cache_dir.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=self.cache_dir, prefix=".part-") as tmp:
-            packed = Path(tmp) / "checkpoint.tar"
-            with tarfile.open(packed, "w") as tar:
-                tar.add(folder, arcname=f"checkpoints/{step}")
+        """Upload the orbax step folder `workdir`/checkpoints/`step` as one tar named by its
+        digest; its key."""
+        with self._packed(workdir, step) as packed:
             key = f"checkpoints/{file_digest(packed)}.tar"
             if not self.exists(key):
                 self.put(key, packed)
@@ -113,23 +115,57 @@ class ArtifactStore:
         into the cache once and checked against the digest its key names."""
         digest = Path(key).stem
         target = self.cache_dir / "checkpoints" / digest
-        if target.is_dir():
-            return target
+        if not target.is_dir():
+            self._unpack(key, target, digest)
+        return target
+
+    def put_run_checkpoint(self, workdir: Path, step: int) -> None:
+        """Keep the run's checkpoint at `step` as its newest in the store
+        (runs/<run>/<step>.tar), so that a worker on another machine resumes it; older ones go."""
+        prefix = f"runs/{Path(workdir).name}/"
+        with self._packed(workdir, step) as packed:
+            self.put(f"{prefix}{step}.tar", packed)
+        older = [m["path"] for chunk in obstore.list(self.store, prefix) for m in chunk if m["path"] != f"{prefix}{step}.tar"]
+        if older:
+            obstore.delete(self.store, older)
+
+    def pull_run_checkpoint(self, workdir: Path) -> int | None:
+        """Into `workdir`, which has no checkpoints, the run's newest one from the store; its
+        step, or None when the store has none."""
+        prefix = f"runs/{Path(workdir).name}/"
+        steps = [int(Path(m["path"]).stem) for chunk in obstore.list(self.store, prefix) for m in chunk]
+        if not steps:
+            return None
+        self._unpack(f"{prefix}{max(steps)}.tar", Path(workdir) / "checkpoints" / str(max(steps)), None,
+                     inner=f"checkpoints/{max(steps)}")
+        return max(steps)
+
+    @contextmanager
+    def _packed(self, workdir: Path, step: int) -> Iterator[Path]:
+        """The step folder as a temporary uncompressed tar (arcname checkpoints/<step>)."""
+        self.cache_dir.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=self.cache_dir, prefix=".part-") as tmp:
+            packed = Path(tmp) / "checkpoint.tar"
+            with tarfile.open(packed, "w") as tar:
+                tar.add(Path(workdir) / "checkpoints" / str(step), arcname=f"checkpoints/{step}")
+            yield packed
+
+    def _unpack(self, key: str, target: Path, digest: str | None, inner: str = "") -> None:
+        """The tar `key` (checked against `digest` if given), its folder `inner` (default: all of
+        it) at `target`, which appears only once whole."""
         target.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(dir=target.parent, prefix=".part-") as tmp:
             packed = Path(tmp) / "checkpoint.tar"
             self.download(key, packed)
-            if file_digest(packed) != digest:
+            if digest is not None and file_digest(packed) != digest:
                 raise ValueError(f"checkpoint {key}: its bytes do not match its digest")
-            unpacked = Path(tmp) / "workdir"
             with tarfile.open(packed) as tar:
-                tar.extractall(unpacked, filter="data")
+                tar.extractall(Path(tmp) / "unpacked", filter="data")
             try:
-                os.rename(unpacked, target)  # another process may have won the race: theirs is the same
+                os.rename(Path(tmp) / "unpacked" / inner, target)  # another process may have won: the same
             except OSError:
                 if not target.is_dir():
                     raise
-        return target
 
 
 def file_digest(path: Path) -> str:

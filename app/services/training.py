@@ -4,7 +4,8 @@ research page and evaluation (on any machine) as one trained by a job does.
 
 The run directory is named by the dataset, its version and the config (`run_dir`), so a job
 claimed again after its worker died, or a command run again, resumes from that run's last
-checkpoint. A job's metric records are tagged with the claim's attempt: the records of
+checkpoint; with a bucket for the artifact store, each checkpoint is also copied there under
+the run's name, so a retry on another machine resumes from the newest. A job's metric records are tagged with the claim's attempt: the records of
 attempt 2 start where attempt 1's last checkpoint was, which is how the UI (and the tests)
 see a resume."""
 
@@ -72,11 +73,20 @@ def train_on_dataset(sessions: sessionmaker[Session], data_dir: Path, dataset: s
         version = found.version
         source = load_dataset(session, dataset, version, split="train")
     workdir = run_dir(data_dir, dataset, version, config)
-    train(config, source, workdir, on_metrics=on_metrics, progress=progress)
+    store = artifact_store()
+    on_checkpoint = None
+    if store.remote:  # a retry on another machine resumes from the bucket, not from step 0
+        if not (workdir / "checkpoints").is_dir():
+            store.pull_run_checkpoint(workdir)
+
+        def on_checkpoint(step: int) -> None:
+            if step < config.steps:  # the last one is uploaded as the checkpoint itself, below
+                store.put_run_checkpoint(workdir, step)
+    train(config, source, workdir, on_metrics=on_metrics, progress=progress, on_checkpoint=on_checkpoint)
     checkpoints = Checkpoints(workdir, create=False)
     step = checkpoints.latest_step()
     checkpoints.close()
-    artifact = artifact_store().put_checkpoint(workdir, step)  # whole in the store before it is registered
+    artifact = store.put_checkpoint(workdir, step)  # whole in the store before it is registered
     with sessions.begin() as session:
         return add_checkpoint(session, job_id, dataset, version, config.to_dict(), step,
                               str(workdir.resolve()), artifact)

@@ -5,7 +5,8 @@
 Called again on the same workdir, it continues from the latest checkpoint with the same
 parameters, Adam state, JAX key and data-sampler state, so an interrupted run ends where an
 uninterrupted one would. Metrics go to <workdir>/metrics.jsonl (one JSON object a line) and
-to `on_metrics(step, metrics)` every `log_every` steps.
+to `on_metrics(step, metrics)` every `log_every` steps; `on_checkpoint(step)` hears of each
+checkpoint once it is on disk (the app copies it to its artifact store).
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ MetricsCallback = Callable[[int, dict], None]
 
 
 def train(config: TrainConfig, source: DataSource, workdir: str | Path, *,
-          on_metrics: MetricsCallback | None = None, progress: bool = False) -> Agent:
+          on_metrics: MetricsCallback | None = None, progress: bool = False,
+          on_checkpoint: Callable[[int], None] | None = None) -> Agent:
     """Train `config.algo` on `source` up to `config.steps`, checkpointing into `workdir`."""
     if len(source) < 1:
         raise ValueError("source: has no transitions")
@@ -86,6 +88,8 @@ def train(config: TrainConfig, source: DataSource, workdir: str | Path, *,
             if step % config.checkpoint_every == 0 or step == config.steps:
                 checkpoints.save(step, agent, {"config": config.to_dict(), "spec": spec, "step": step,
                                                "sampler": sampler, "env": env and env.to_dict()})
+                if on_checkpoint is not None:
+                    on_checkpoint(step)
     finally:
         batches.close()
         bar.close()

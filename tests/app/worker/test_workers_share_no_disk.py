@@ -12,6 +12,7 @@ import socket
 import subprocess
 import sys
 import threading
+import time
 import urllib.parse
 from pathlib import Path
 
@@ -161,4 +162,45 @@ def test_a_worker_killed_mid_upload_registers_nothing_and_its_job_is_retried(tmp
         checkpoint = session.get(Checkpoint, done.checkpoint_id)
         assert checkpoint_keys(bucket) == [checkpoint.artifact]
     assert load_model(bucket.checkpoint_dir(checkpoint.artifact), checkpoint.step).step == 20
+    sessions.kw["bind"].dispose()
+
+
+def test_a_train_job_killed_on_one_box_resumes_on_another_from_the_bucket(tmp_path, s3_env):
+    for folder in ("shell", "one", "two"):
+        (tmp_path / folder).mkdir()
+    seed_store(tmp_path / "shell" / "vbt-data")
+    database_url = new_database(tmp_path / "shell" / "vbt-data")
+    sessions = open_store(database_url)
+    with sessions.begin() as session:
+        values = {k: v for k, v in train_params(400).items() if k != "kind"}
+        job_id = create_job(session, "train", job_params(session, values)).id  # a checkpoint every 40 steps
+    worker = ["-m", "app.cli", "worker", "--heartbeat", "0.3", "--timeout", "2"]
+    first = subprocess.Popen([sys.executable, *worker], cwd=tmp_path / "one", stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL, env=server_env(tmp_path / "one" / "vbt-data", database_url))
+    try:
+        deadline = time.monotonic() + 240
+        while True:
+            with sessions() as session:
+                metrics = session.get(Job, job_id).metrics or []
+            if metrics and metrics[-1]["step"] >= 100:
+                break
+            assert time.monotonic() < deadline and first.poll() is None, "the first worker never got to step 100"
+            time.sleep(0.1)
+    finally:
+        first.send_signal(signal.SIGKILL)
+        first.wait()
+    killed_at = metrics[-1]["step"]
+    shutil.rmtree(tmp_path / "one")  # the first box is gone, its disk with it
+
+    retried = subprocess.run([sys.executable, *worker, "--once"], cwd=tmp_path / "two", capture_output=True, text=True,
+                             env=server_env(tmp_path / "two" / "vbt-data", database_url), timeout=300)
+    assert retried.returncode == 0, retried.stderr[-3000:]
+    with sessions() as session:
+        done = session.get(Job, job_id)
+        assert (done.status, done.attempt) == ("done", 2), done.error
+        resumed = [m["step"] for m in done.metrics if m["attempt"] == 2]
+    assert 40 < resumed[0] <= killed_at + 8, "from the newest checkpoint in the bucket, not from step 0"
+    bucket = ArtifactStore(s3_env["VBT_ARTIFACTS_URL"], tmp_path / "reader-cache", s3_env["VBT_ARTIFACTS_ENDPOINT"])
+    kept = [m["path"] for chunk in obstore.list(bucket.store, "runs/") for m in chunk]
+    assert len(kept) == 1 and kept[0].endswith("/360.tar"), "the run's newest intermediate checkpoint only"
     sessions.kw["bind"].dispose()
