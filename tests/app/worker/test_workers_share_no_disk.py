@@ -1,7 +1,8 @@
 """Machines that share no disk: the API and two workers, each on its own empty VBT_DATA_DIR,
 meet through the suite's store (SQLite file or PostgreSQL) and a real S3-compatible server.
 A `train` worker (the GPU box) trains; its folder is then deleted; an `evaluate` worker (a CPU
-box) plays the checkpoint's rollouts and the API serves its Q and V, both from the bucket."""
+box) plays the checkpoint's rollouts and the API serves its Q and V, both from the bucket. A
+worker killed mid-upload registers nothing; a train job killed on one box resumes on another."""
 
 from __future__ import annotations
 
@@ -124,22 +125,42 @@ class StallingProxy:
             dest.close()
 
 
-def checkpoint_keys(bucket: ArtifactStore) -> list[str]:
-    return [meta["path"] for chunk in obstore.list(bucket.store, "checkpoints/") for meta in chunk]
+WORKER = ["-m", "app.cli", "worker", "--heartbeat", "0.3", "--timeout", "2"]
 
 
-def test_a_worker_killed_mid_upload_registers_nothing_and_its_job_is_retried(tmp_path, s3_env):
+def queued_train_job(tmp_path: Path, steps: int):
+    """(sessions, database URL, job id): a store seeded from the shell and a train job queued on
+    it; the boxes' folders `one` and `two` made, empty."""
     for folder in ("shell", "one", "two"):
         (tmp_path / folder).mkdir()
     seed_store(tmp_path / "shell" / "vbt-data")
     database_url = new_database(tmp_path / "shell" / "vbt-data")
     sessions = open_store(database_url)
     with sessions.begin() as session:
-        values = {k: v for k, v in train_params(20).items() if k != "kind"}
-        job_id = create_job(session, "train", job_params(session, values)).id
+        values = {k: v for k, v in train_params(steps).items() if k != "kind"}
+        return sessions, database_url, create_job(session, "train", job_params(session, values)).id
+
+
+def retried_on_box_two(tmp_path: Path, database_url: str, sessions, job_id: int) -> Job:
+    """`vbt worker --once` on the second box's empty folder; the job it finished, at its second attempt."""
+    retried = subprocess.run([sys.executable, *WORKER, "--once"], cwd=tmp_path / "two", capture_output=True, text=True,
+                             env=server_env(tmp_path / "two" / "vbt-data", database_url), timeout=300)
+    assert retried.returncode == 0, retried.stderr[-3000:]
+    with sessions() as session:
+        done = session.get(Job, job_id)
+        assert (done.status, done.attempt) == ("done", 2), done.error
+        session.expunge(done)
+    return done
+
+
+def checkpoint_keys(bucket: ArtifactStore) -> list[str]:
+    return [meta["path"] for chunk in obstore.list(bucket.store, "checkpoints/") for meta in chunk]
+
+
+def test_a_worker_killed_mid_upload_registers_nothing_and_its_job_is_retried(tmp_path, s3_env):
+    sessions, database_url, job_id = queued_train_job(tmp_path, 20)
     proxy = StallingProxy(s3_env["VBT_ARTIFACTS_ENDPOINT"])
-    worker = ["-m", "app.cli", "worker", "--heartbeat", "0.3", "--timeout", "2"]
-    first = subprocess.Popen([sys.executable, *worker], cwd=tmp_path / "one", stdout=subprocess.DEVNULL,
+    first = subprocess.Popen([sys.executable, *WORKER], cwd=tmp_path / "one", stdout=subprocess.DEVNULL,
                              stderr=subprocess.DEVNULL, env={**server_env(tmp_path / "one" / "vbt-data", database_url),
                                                              "VBT_ARTIFACTS_ENDPOINT": proxy.endpoint})
     try:
@@ -153,12 +174,8 @@ def test_a_worker_killed_mid_upload_registers_nothing_and_its_job_is_retried(tmp
         assert session.get(Job, job_id).status == "running"
     assert checkpoint_keys(bucket) == [], "no half-written object"
 
-    retried = subprocess.run([sys.executable, *worker, "--once"], cwd=tmp_path / "two", capture_output=True, text=True,
-                             env=server_env(tmp_path / "two" / "vbt-data", database_url), timeout=300)
-    assert retried.returncode == 0, retried.stderr[-3000:]
+    done = retried_on_box_two(tmp_path, database_url, sessions, job_id)
     with sessions() as session:
-        done = session.get(Job, job_id)
-        assert (done.status, done.attempt) == ("done", 2), done.error
         checkpoint = session.get(Checkpoint, done.checkpoint_id)
         assert checkpoint_keys(bucket) == [checkpoint.artifact]
     assert load_model(bucket.checkpoint_dir(checkpoint.artifact), checkpoint.step).step == 20
@@ -166,16 +183,8 @@ def test_a_worker_killed_mid_upload_registers_nothing_and_its_job_is_retried(tmp
 
 
 def test_a_train_job_killed_on_one_box_resumes_on_another_from_the_bucket(tmp_path, s3_env):
-    for folder in ("shell", "one", "two"):
-        (tmp_path / folder).mkdir()
-    seed_store(tmp_path / "shell" / "vbt-data")
-    database_url = new_database(tmp_path / "shell" / "vbt-data")
-    sessions = open_store(database_url)
-    with sessions.begin() as session:
-        values = {k: v for k, v in train_params(400).items() if k != "kind"}
-        job_id = create_job(session, "train", job_params(session, values)).id  # a checkpoint every 40 steps
-    worker = ["-m", "app.cli", "worker", "--heartbeat", "0.3", "--timeout", "2"]
-    first = subprocess.Popen([sys.executable, *worker], cwd=tmp_path / "one", stdout=subprocess.DEVNULL,
+    sessions, database_url, job_id = queued_train_job(tmp_path, 400)  # a checkpoint every 40 steps
+    first = subprocess.Popen([sys.executable, *WORKER], cwd=tmp_path / "one", stdout=subprocess.DEVNULL,
                              stderr=subprocess.DEVNULL, env=server_env(tmp_path / "one" / "vbt-data", database_url))
     try:
         deadline = time.monotonic() + 240
@@ -192,13 +201,8 @@ def test_a_train_job_killed_on_one_box_resumes_on_another_from_the_bucket(tmp_pa
     killed_at = metrics[-1]["step"]
     shutil.rmtree(tmp_path / "one")  # the first box is gone, its disk with it
 
-    retried = subprocess.run([sys.executable, *worker, "--once"], cwd=tmp_path / "two", capture_output=True, text=True,
-                             env=server_env(tmp_path / "two" / "vbt-data", database_url), timeout=300)
-    assert retried.returncode == 0, retried.stderr[-3000:]
-    with sessions() as session:
-        done = session.get(Job, job_id)
-        assert (done.status, done.attempt) == ("done", 2), done.error
-        resumed = [m["step"] for m in done.metrics if m["attempt"] == 2]
+    done = retried_on_box_two(tmp_path, database_url, sessions, job_id)
+    resumed = [m["step"] for m in done.metrics if m["attempt"] == 2]
     assert 40 < resumed[0] <= killed_at + 8, "from the newest checkpoint in the bucket, not from step 0"
     bucket = ArtifactStore(s3_env["VBT_ARTIFACTS_URL"], tmp_path / "reader-cache", s3_env["VBT_ARTIFACTS_ENDPOINT"])
     kept = [m["path"] for chunk in obstore.list(bucket.store, "runs/") for m in chunk]
