@@ -62,14 +62,13 @@ def export_file(export_id: DbId, request: Request, session: SessionDep,
     job = session.get(Job, export_id)
     if job is None or job.kind != "export" or job.status != "done":
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"export {export_id}: no done export")
-    written = job.metrics[-1]
-    store = artifact_store()
-    size = store.size(written["artifact"])
+    written = job.metrics[-1]  # what the worker stored, its size included (an export never changes)
+    size = written["bytes"]
     span = _span(request.headers.get("range"), size)
     start, end = span or (0, size)
     headers = {"Accept-Ranges": "bytes", "Content-Length": str(end - start),
                "Content-Disposition": f'attachment; filename="{written["file_name"]}"'}
     if span is not None:
         headers["Content-Range"] = f"bytes {start}-{end - 1}/{size}"
-    return StreamingResponse(store.stream(written["artifact"], start, end), status_code=206 if span else 200,
+    return StreamingResponse(artifact_store().stream(written["artifact"], start, end), status_code=206 if span else 200,
                              headers=headers, media_type=MEDIA_TYPES[job.params["format"]])
