@@ -24,6 +24,12 @@ MAX_ID = 2**31 - 1  # row ids are 32-bit in the store (app/api/deps.py)
 USER_NAME = r"^[A-Za-z0-9._-]+$"
 DATASET_NAME = r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"
 
+# Free text kept in the audit trail: trimmed, at most 255 characters, no NUL; a reason says
+# something (a character other than white space).
+Note = Annotated[str, StringConstraints(strip_whitespace=True, max_length=255, pattern=r"^[^\x00]*$")]
+Reason = Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, max_length=255,
+                                          pattern=r"^[^\x00]*[^\s\x00][^\x00]*$")]
+
 # The store's enumerations, as OpenAPI enums: their values are listed once, in app.db.models.
 Role = Literal[*ROLES]
 EpisodeStatus = Literal[*EPISODE_STATUSES]
@@ -162,12 +168,12 @@ class EpisodeStep(BaseModel):
 
 
 class TrashIn(Body):
-    reason: Annotated[str, StringConstraints(strip_whitespace=True, min_length=1, max_length=255)] = Field(
+    reason: Reason = Field(
         description="why it goes to the trash (kept in the audit trail)")
 
 
 class DismissIn(Body):
-    note: Annotated[str, StringConstraints(strip_whitespace=True, max_length=255)] = Field(
+    note: Note = Field(
         "", description="why the episode is kept (kept in the audit trail)")
 
 
@@ -179,7 +185,7 @@ class DatasetRequest(Body):
     holdout: float = Field(0.0, ge=0.0, lt=1.0, description="share of each component's episodes held out")
     seed: int = Field(0, ge=0, le=2**31 - 1)
     label_source: LabelSource = "simulator"
-    operator: str | None = Field(None, max_length=64, description="only this user's episodes")
+    operator: str | None = Field(None, max_length=64, pattern=USER_NAME, description="only this user's episodes")
 
     @model_validator(mode="after")
     def _mix_sums_to_one(self) -> "DatasetRequest":
@@ -392,7 +398,7 @@ class EpisodeDetail(BaseModel):
 
 
 class ReopenIn(Body):
-    reason: str = Field(min_length=1, max_length=255)
+    reason: Reason
 
 
 class LabelerStats(BaseModel):
@@ -476,7 +482,7 @@ class NetIn(Body):
 
 class TrainJobIn(Body):
     kind: Literal["train"]
-    dataset: str = Field(min_length=1, max_length=128)
+    dataset: str = Field(min_length=1, max_length=128, pattern=DATASET_NAME)
     version: int | None = Field(None, ge=1, le=MAX_ID, description="default: the latest")
     algo: Literal["bc", "awac", "iql"]
     preset: Literal["small", "paper"] = "small"

@@ -142,6 +142,20 @@ def test_admin_reopens_for_three_new_votes(live_server, store, people):
     assert [(e["actor"], e["detail"]) for e in reopened] == [("admin", {"reason": "blurry frames", "round": 2})]
 
 
+def test_free_text_with_a_nul_is_refused_and_changes_nothing(live_server, store, people):
+    """PostgreSQL stores no NUL in text: the body says so (422, which field) before any query."""
+    episode_id = store.record()
+    for path, field, token in ((f"/api/episodes/{episode_id}/trash", "reason", people["res"]),
+                               (f"/api/episodes/{episode_id}/flags/dismiss", "note", people["res"]),
+                               (f"/api/episodes/{episode_id}/label/reopen", "reason", live_server.admin_token)):
+        status, body = live_server.request("POST", path, token, {field: "fogged\u0000camera"})
+        assert status == 422 and body["errors"][0]["loc"][-1] == field, (path, body)
+    status, episode = live_server.request("GET", f"/api/episodes/{episode_id}", people["res"])
+    assert status == 200 and episode["trash_reason"] is None
+    assert not [e for e in live_server.request("GET", "/api/audit", live_server.admin_token)[1]
+                if e["target"] == f"episode {episode_id}"]
+
+
 # Exactly what a labeler may receive; anything else (protocol, operator, policy, seed, length,
 # ground truth, others' votes) would be a leak.
 NEXT_KEYS = {"item", "remaining", "tally"}
