@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import tarfile
 import tempfile
 from collections.abc import Iterable, Iterator
@@ -25,6 +26,7 @@ from obstore.store import LocalStore, from_url
 from app.settings import Settings, get_settings
 
 CHUNK = 1 << 20
+RUN_TAR = re.compile(r"runs/([^/]+)/(\d+)\.tar")  # a run's resume tars; in a folder store, its own files sit beside
 
 
 class ArtifactStore:
@@ -80,6 +82,15 @@ class ArtifactStore:
         except FileNotFoundError:
             return None
 
+    def objects(self, prefix: str) -> list[dict]:
+        """Every object under `prefix`: {"key", "size", "modified"} (an aware datetime)."""
+        return [{"key": m["path"], "size": m["size"], "modified": m["last_modified"]}
+                for chunk in obstore.list(self.store, prefix) for m in chunk]
+
+    def delete(self, keys: list[str]) -> None:
+        if keys:
+            obstore.delete(self.store, keys)
+
     # Folders (a study's) ----------------------------------------------------------------------
 
     def push_folder(self, folder: Path, prefix: str, names: Iterable[str]) -> None:
@@ -125,20 +136,21 @@ class ArtifactStore:
         prefix = f"runs/{Path(workdir).name}/"
         with self._packed(workdir, step) as packed:
             self.put(f"{prefix}{step}.tar", packed)
-        older = [m["path"] for chunk in obstore.list(self.store, prefix) for m in chunk if m["path"] != f"{prefix}{step}.tar"]
-        if older:
-            obstore.delete(self.store, older)
+        self.delete([key for key in self._run_tars(prefix) if key != f"{prefix}{step}.tar"])
 
     def pull_run_checkpoint(self, workdir: Path) -> int | None:
         """Into `workdir`, which has no checkpoints, the run's newest one from the store; its
         step, or None when the store has none."""
         prefix = f"runs/{Path(workdir).name}/"
-        steps = [int(Path(m["path"]).stem) for chunk in obstore.list(self.store, prefix) for m in chunk]
+        steps = [int(Path(key).stem) for key in self._run_tars(prefix)]
         if not steps:
             return None
         self._unpack(f"{prefix}{max(steps)}.tar", Path(workdir) / "checkpoints" / str(max(steps)), None,
                      inner=f"checkpoints/{max(steps)}")
         return max(steps)
+
+    def _run_tars(self, prefix: str) -> list[str]:
+        return [m["key"] for m in self.objects(prefix) if RUN_TAR.fullmatch(m["key"])]
 
     @contextmanager
     def _packed(self, workdir: Path, step: int) -> Iterator[Path]:

@@ -6,11 +6,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from app.cli import (backup, bench, collect, dataset, db, episodes, export, flags, reproduce, serve, train, trash, users,
-                     worker)
+from app.cli import (artifacts, backup, bench, collect, dataset, db, episodes, export, flags, reproduce, serve, train,
+                     trash, users, worker)
 
 COMMAND_MODULES = [serve, worker, users, collect, episodes, flags, trash, dataset, train, export, reproduce, db, backup,
-                   bench]
+                   artifacts, bench]
 
 
 def build_parser() -> argparse.ArgumentParser:
