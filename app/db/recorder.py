@@ -2,8 +2,10 @@
 
 Each `record` commits step i, frame i + 1 and the episode's step count together, so a crash
 (kill -9 included) loses at most the step in flight and never leaves a step without its
-frame. Every step is checked against the contract (vbt_core.contract) of the episode's
-simulator config first, so nothing malformed is stored; frames are encoded before the
+frame. An A/B rollout, which is played again from its index alone if its worker dies, is
+recorded `buffered`: its steps are held and written with its end, in one transaction, so the
+batch's simulators do not queue for the store's write lock at every step. Every step is
+checked against the contract (vbt_core.contract) of the episode's simulator config first, so nothing malformed is stored; frames are encoded before the
 transaction opens, keeping write locks short.
 
     rec = EpisodeRecorder(session_factory, operator="scripted")
@@ -67,8 +69,11 @@ class EpisodeRecorder:
     is created if there is none) into the store behind `session_factory`; `miss_mode` is
     stored with each episode it starts (the scripted VBT operator's, else None)."""
 
-    def __init__(self, session_factory: sessionmaker[Session], operator: str, miss_mode: str | None = None):
+    def __init__(self, session_factory: sessionmaker[Session], operator: str, miss_mode: str | None = None,
+                 buffered: bool = False):
         self._sessions = session_factory
+        self.buffered = buffered
+        self._held: dict[type, list[dict]] = {Step: [], Frame: [], KeyEvent: []}  # a buffered episode's rows
         self.operator = operator
         self.miss_mode = miss_mode
         self.episode_id: int | None = None
@@ -118,6 +123,11 @@ class EpisodeRecorder:
                "reward": float(step.reward), "terminal": bool(step.terminated),
                "truncated": bool(step.truncated), "phase": str(step.phase),
                "physics": encode_physics(step.physics), "info": _jsonable(dict(step.info))}
+        if self.buffered:
+            for table, rows in ((Step, [row]), (Frame, [frame]), (KeyEvent, events)):
+                self._held[table] += rows
+            self.num_steps, self._ended = index + 1, step.ended
+            return
         with self._sessions.begin() as session:
             session.execute(insert(Step), [row])
             session.execute(insert(Frame), [frame])
@@ -154,12 +164,15 @@ class EpisodeRecorder:
             raise ValueError(f"status: expected one of {', '.join(FINISHED_STATUSES)}, got {status!r}")
         if status == "complete" and (self.num_steps == 0 or success is None or lift_fraction is None):
             raise ValueError("finish: a complete episode needs at least one step, success and lift_fraction")
+        held = self._take_held()
         with self._sessions.begin() as session:
             ended = session.execute(update(Episode).where(self._mine(episode_id)).values(
-                status=status, success=None if success is None else bool(success),
+                num_steps=self.num_steps, status=status, success=None if success is None else bool(success),
                 lift_fraction=None if lift_fraction is None else float(lift_fraction),
                 operator_success=None if operator_success is None else bool(operator_success),
                 conforms=None if conforms is None else bool(conforms), ended_at=utcnow(), recorder=None)).rowcount
+            if ended == 1:
+                self._insert(session, held)
         if ended != 1:
             self._swept(episode_id, "finish")
         self.episode_id = None
@@ -170,10 +183,23 @@ class EpisodeRecorder:
         """The writer goes away mid-episode (a closed tab): keep the episode as `incomplete`
         (a swept one is already; one resumed elsewhere since is left alone)."""
         episode_id = self._recording("interrupt")
+        held = self._take_held()
         with self._sessions.begin() as session:
-            session.execute(update(Episode).where(self._mine(episode_id)).values(
-                status="incomplete", ended_at=utcnow(), recorder=None))
+            if session.execute(update(Episode).where(self._mine(episode_id)).values(
+                    num_steps=self.num_steps, status="incomplete", ended_at=utcnow(), recorder=None)).rowcount == 1:
+                self._insert(session, held)
         self.episode_id = None
+
+    def _take_held(self) -> dict[type, list[dict]]:
+        """A buffered episode's held rows, handed over (the buffer empty again)."""
+        held, self._held = self._held, {Step: [], Frame: [], KeyEvent: []}
+        return held
+
+    @staticmethod
+    def _insert(session: Session, held: dict[type, list[dict]]) -> None:
+        for table, rows in held.items():
+            if rows:
+                session.execute(insert(table), rows)
 
     def _mine(self, episode_id: int):
         """The episode, while it is recording and this recorder writes it."""

@@ -72,7 +72,7 @@ class Lane:
 
     def __init__(self, sessions: sessionmaker[Session]):
         self._thread = ThreadPoolExecutor(1, thread_name_prefix="evaluation-lane")
-        self.recorder = EpisodeRecorder(sessions, EVALUATOR)
+        self.recorder = EpisodeRecorder(sessions, EVALUATOR, buffered=True)  # a rollout is replayed whole
         self._runners: dict[SimConfig, EpisodeRunner] = {}  # one simulator per config, made on first use
         self.runner: EpisodeRunner | None = None
         self.rollout: Rollout | None = None

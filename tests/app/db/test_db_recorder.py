@@ -136,6 +136,41 @@ def test_the_sweep_takes_only_episodes_whose_writer_went_quiet(sessions):
     assert mark_interrupted(sessions, timeout_s=0.2) == 0
 
 
+def test_a_buffered_rollout_is_stored_whole_at_its_end_or_not_at_all(sessions):
+    """An A/B rollout's recorder holds its steps and writes them with the episode's end: the
+    same rows as a step-by-step recording; nothing but frame 0 before; nothing past a sweep."""
+    def play(rec, seed, steps=3, end=True):
+        episode_id = rec.start("evaluation", seed, SIM_CONFIG, synthetic_obs(seed, 0))
+        for i in range(steps):
+            rec.record(synthetic_step(i, ACTION, synthetic_obs(seed, i + 1), key_events=[Event(i, "recovery_open")]
+                                      if i == 1 else (), physics=np.arange(8.0) + i))
+        if end:
+            rec.finish("complete", success=False, lift_fraction=0.25)
+        return episode_id
+
+    def rows(episode_id):
+        with sessions() as session:
+            return ([(s.index, s.dz, s.phase, s.physics) for s in session.scalars(
+                        select(Step).where(Step.episode_id == episode_id).order_by(Step.index))],
+                    [(f.index, f.wrist, f.overhead) for f in session.scalars(
+                        select(Frame).where(Frame.episode_id == episode_id).order_by(Frame.index))],
+                    session.scalars(select(KeyEvent.step).where(KeyEvent.episode_id == episode_id)).all(),
+                    session.get(Episode, episode_id).num_steps)
+
+    step_by_step = play(EpisodeRecorder(sessions, "evaluator"), 5)
+    buffered = EpisodeRecorder(sessions, "evaluator", buffered=True)
+    assert rows(play(buffered, 5)) == rows(step_by_step)
+
+    mid_episode = play(buffered, 6, end=False)
+    steps, frames, events, num_steps = rows(mid_episode)
+    assert (steps, [f[0] for f in frames], events, num_steps) == ([], [0], [], 0), "before its end, only frame 0"
+    time.sleep(0.3)
+    assert mark_interrupted(sessions, timeout_s=0.2) == 1  # its worker died: the sweep takes it
+    with pytest.raises(RuntimeError, match="no longer this tab's"):
+        buffered.finish("complete", success=False, lift_fraction=0.25)
+    assert rows(mid_episode) == ([], frames, [], 0), "nothing of it written past the sweep"
+
+
 def test_real_simulator_episode_round_trips_losslessly(sessions):
     from vbt_core.protocols.runner import EpisodeRunner
     from vbt_core.sim import ShirtGraspEnv, SimConfig
