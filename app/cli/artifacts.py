@@ -15,17 +15,19 @@ def prune(args: argparse.Namespace) -> int:
     if args.grace_hours < 0:
         raise SystemExit(f"--grace-hours: expected a number of hours >= 0, got {args.grace_hours}")
     store = artifact_store()
-    with open_store()() as session:
+    sessions = open_store()
+    with sessions() as session:
         garbage = find_garbage(session, store, timedelta(hours=args.grace_hours))
+    if not args.dry_run:
+        with sessions() as session:  # a transaction of its own: it sees rows registered since
+            garbage = remove(session, store, garbage)
     for key in garbage.keys:
         print(f"store  {key}")
     for path in garbage.cached:
         print(f"cache  {path}")
-    verb = "Would delete" if args.dry_run else "Deleted"
-    if not args.dry_run:
-        remove(store, garbage)
-    print(f"{verb} {len(garbage.keys)} object(s), {garbage.bytes / 1e6:.1f} MB, from {store.url}, and "
-          f"{len(garbage.cached)} cached copies, {garbage.cached_bytes / 1e6:.1f} MB.")
+    print(f"{'Would delete' if args.dry_run else 'Deleted'} {len(garbage.keys)} object(s), "
+          f"{sum(garbage.keys.values()) / 1e6:.1f} MB, from {store.url}, and {len(garbage.cached)} cached copies, "
+          f"{sum(garbage.cached.values()) / 1e6:.1f} MB.")
     return 0
 
 
@@ -36,5 +38,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                                 "and cached copies no checkpoint names")
     pruning.add_argument("--dry-run", action="store_true", help="list what would go; delete nothing")
     pruning.add_argument("--grace-hours", type=float, default=1.0,
-                         help="only what is older than this (a tar just uploaded is about to be registered)")
+                         help="only what is older than this (a tar just uploaded is about to be registered; "
+                              "0 only while nothing trains, evaluates or loads a checkpoint)")
     pruning.set_defaults(func=prune)

@@ -16,6 +16,7 @@ transaction opens, keeping write locks short.
 from __future__ import annotations
 
 import secrets
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -34,6 +35,8 @@ from vbt_core.data.codec import decode_physics, encode_physics, encode_png
 from vbt_core.protocols.runner import EpisodeResult, PastStep, StepRecord
 
 __all__ = ["EpisodeRecorder", "frame_row", "mark_interrupted"]
+
+HEARTBEAT_S = 10.0  # a buffered episode's heartbeat, well inside VBT_RECORDING_TIMEOUT_S (120 s)
 
 
 def _jsonable(value: Any) -> Any:
@@ -73,7 +76,8 @@ class EpisodeRecorder:
                  buffered: bool = False):
         self._sessions = session_factory
         self.buffered = buffered
-        self._held: dict[type, list[dict]] = {Step: [], Frame: [], KeyEvent: []}  # a buffered episode's rows
+        self._held = self._no_rows()  # a buffered episode's rows, until its end is committed
+        self._beat_at = 0.0  # when a buffered episode last told the sweep its writer is alive
         self.operator = operator
         self.miss_mode = miss_mode
         self.episode_id: int | None = None
@@ -102,7 +106,7 @@ class EpisodeRecorder:
             frame["episode_id"] = episode.id
             session.execute(insert(Frame), [frame])
         self.episode_id, self.num_steps, self._ended, self._spec = episode.id, 0, False, spec
-        self._token = token
+        self._token, self._held, self._beat_at = token, self._no_rows(), time.monotonic()
         return episode.id
 
     def record(self, step: StepRecord) -> None:
@@ -124,6 +128,12 @@ class EpisodeRecorder:
                "truncated": bool(step.truncated), "phase": str(step.phase),
                "physics": encode_physics(step.physics), "info": _jsonable(dict(step.info))}
         if self.buffered:
+            if time.monotonic() - self._beat_at > HEARTBEAT_S:  # what a stored step does otherwise
+                with self._sessions.begin() as session:
+                    if session.execute(update(Episode).where(self._mine(episode_id))
+                                       .values(heartbeat_at=utcnow())).rowcount != 1:
+                        self._swept(episode_id, "record")
+                self._beat_at = time.monotonic()
             for table, rows in ((Step, [row]), (Frame, [frame]), (KeyEvent, events)):
                 self._held[table] += rows
             self.num_steps, self._ended = index + 1, step.ended
@@ -164,7 +174,6 @@ class EpisodeRecorder:
             raise ValueError(f"status: expected one of {', '.join(FINISHED_STATUSES)}, got {status!r}")
         if status == "complete" and (self.num_steps == 0 or success is None or lift_fraction is None):
             raise ValueError("finish: a complete episode needs at least one step, success and lift_fraction")
-        held = self._take_held()
         with self._sessions.begin() as session:
             ended = session.execute(update(Episode).where(self._mine(episode_id)).values(
                 num_steps=self.num_steps, status=status, success=None if success is None else bool(success),
@@ -172,7 +181,8 @@ class EpisodeRecorder:
                 operator_success=None if operator_success is None else bool(operator_success),
                 conforms=None if conforms is None else bool(conforms), ended_at=utcnow(), recorder=None)).rowcount
             if ended == 1:
-                self._insert(session, held)
+                self._insert_held(session)
+        self._held = self._no_rows()  # written, or not ours to write any more
         if ended != 1:
             self._swept(episode_id, "finish")
         self.episode_id = None
@@ -183,21 +193,21 @@ class EpisodeRecorder:
         """The writer goes away mid-episode (a closed tab): keep the episode as `incomplete`
         (a swept one is already; one resumed elsewhere since is left alone)."""
         episode_id = self._recording("interrupt")
-        held = self._take_held()
         with self._sessions.begin() as session:
             if session.execute(update(Episode).where(self._mine(episode_id)).values(
                     num_steps=self.num_steps, status="incomplete", ended_at=utcnow(), recorder=None)).rowcount == 1:
-                self._insert(session, held)
+                self._insert_held(session)
+        self._held = self._no_rows()
         self.episode_id = None
 
-    def _take_held(self) -> dict[type, list[dict]]:
-        """A buffered episode's held rows, handed over (the buffer empty again)."""
-        held, self._held = self._held, {Step: [], Frame: [], KeyEvent: []}
-        return held
-
     @staticmethod
-    def _insert(session: Session, held: dict[type, list[dict]]) -> None:
-        for table, rows in held.items():
+    def _no_rows() -> dict[type, list[dict]]:
+        return {Step: [], Frame: [], KeyEvent: []}
+
+    def _insert_held(self, session: Session) -> None:
+        """The held rows, in the caller's transaction: kept held until it commits, so that a
+        failed commit can be tried again."""
+        for table, rows in self._held.items():
             if rows:
                 session.execute(insert(table), rows)
 

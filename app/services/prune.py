@@ -25,43 +25,60 @@ GRACE = timedelta(hours=1)
 
 @dataclass
 class Garbage:
-    keys: list[str] = field(default_factory=list)  # in the store
-    bytes: int = 0
-    cached: list[Path] = field(default_factory=list)  # in this machine's cache
-    cached_bytes: int = 0
+    keys: dict[str, int] = field(default_factory=dict)  # in the store: key -> bytes
+    cached: dict[Path, int] = field(default_factory=dict)  # in this machine's cache: path -> bytes
+
+
+def _needed(session: Session) -> tuple[set[str], dict[str, int]]:
+    """The artifacts checkpoint rows name, and the furthest step each run registered."""
+    rows = session.execute(select(Checkpoint.artifact, Checkpoint.path, Checkpoint.step)).all()
+    reached: dict[str, int] = {}
+    for _, path, step in rows:
+        reached[Path(path).name] = max(reached.get(Path(path).name, -1), step)
+    return {artifact for artifact, _, _ in rows if artifact}, reached
+
+
+def _unneeded(key: str, named: set[str], reached: dict[str, int]) -> bool:
+    run = RUN_TAR.fullmatch(key)
+    return ((key.startswith("checkpoints/") and key.endswith(".tar") and key not in named)
+            or bool(run and reached.get(run[1], -1) >= int(run[2])))
+
+
+def _last_touched(path: Path) -> float:
+    """The newest mtime in a folder's tree: a download in progress keeps its file's fresh."""
+    return max([path.stat().st_mtime, *(f.stat().st_mtime for f in path.rglob("*"))] if path.is_dir()
+               else [path.stat().st_mtime])
 
 
 def find_garbage(session: Session, store: ArtifactStore, grace: timedelta = GRACE) -> Garbage:
-    rows = session.execute(select(Checkpoint.artifact, Checkpoint.path, Checkpoint.step)).all()
-    named = {artifact for artifact, _, _ in rows if artifact}
-    reached: dict[str, int] = {}  # run name -> the furthest step it registered
-    for _, path, step in rows:
-        reached[Path(path).name] = max(reached.get(Path(path).name, -1), step)
+    named, reached = _needed(session)
     before = datetime.now(timezone.utc) - grace
     garbage = Garbage()
     for meta in store.objects("checkpoints/") + store.objects("runs/"):
-        run = RUN_TAR.fullmatch(meta["key"])
-        if meta["modified"] >= before:
-            continue
-        if (meta["key"].startswith("checkpoints/") and meta["key"].endswith(".tar") and meta["key"] not in named) or (
-                run and reached.get(run[1], -1) >= int(run[2])):
-            garbage.keys.append(meta["key"])
-            garbage.bytes += meta["size"]
+        if meta["modified"] < before and _unneeded(meta["key"], named, reached):
+            garbage.keys[meta["key"]] = meta["size"]
     digests = {Path(key).stem for key in named}
     cache = store.cache_dir / "checkpoints"
     # Cached checkpoints no row names, and what a killed process left half made (.part-*).
     leftovers = [*(cache.iterdir() if cache.is_dir() else []), *store.cache_dir.glob(".part-*")]
-    for folder in sorted(leftovers):
-        if folder.name not in digests and folder.stat().st_mtime < time.time() - grace.total_seconds():
-            garbage.cached.append(folder)
-            garbage.cached_bytes += sum(f.stat().st_size for f in [folder, *folder.rglob("*")] if f.is_file())
+    for path in sorted(leftovers):
+        if path.name not in digests and _last_touched(path) < time.time() - grace.total_seconds():
+            garbage.cached[path] = sum(f.stat().st_size for f in [path, *path.rglob("*")] if f.is_file())
     return garbage
 
 
-def remove(store: ArtifactStore, garbage: Garbage) -> None:
-    store.delete(garbage.keys)
+def remove(session: Session, store: ArtifactStore, garbage: Garbage) -> Garbage:
+    """Delete `garbage`, asking the rows once more first: a tar found unnamed may have been
+    registered since (a re-run job whose checkpoint has the same bytes reuses the object).
+    What was deleted."""
+    named, reached = _needed(session)
+    digests = {Path(key).stem for key in named}
+    garbage = Garbage({k: n for k, n in garbage.keys.items() if _unneeded(k, named, reached)},
+                      {p: n for p, n in garbage.cached.items() if p.name not in digests})
+    store.delete(list(garbage.keys))
     for path in garbage.cached:
         if path.is_dir():
             shutil.rmtree(path, ignore_errors=True)
         else:
             path.unlink(missing_ok=True)
+    return garbage

@@ -8,6 +8,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from datetime import timedelta
 from pathlib import Path
 
 import pytest
@@ -16,6 +17,7 @@ from tests.app.artifacts.test_artifact_store import run_folder
 from app.artifacts import ArtifactStore
 from app.db.jobs import add_checkpoint
 from app.db.migrate import open_store
+from app.services.prune import find_garbage, remove
 from vbt_core.learn.config import TrainConfig
 
 
@@ -70,6 +72,22 @@ def test_prune_takes_only_what_no_row_needs(setup):
     assert (done / "checkpoints" / "7" / "meta" / "metadata").is_file(), "a run's own folder is not the store's"
     assert (running / "checkpoints" / "5" / "extra").is_file()
     assert prune(env, "--grace-hours", "0")[-1].startswith("Deleted 0 object(s)")
+
+
+def test_a_tar_registered_after_the_listing_is_kept(setup):
+    """A re-run job whose checkpoint has the same bytes reuses the orphan's object: registered
+    between the pruner's listing and its delete, the tar stays."""
+    store, sessions, data_dir, _ = setup
+    run = run_folder(data_dir / "runs" / "rerun", 7)
+    orphan = store.put_checkpoint(run, 7)
+    with sessions() as session:
+        garbage = find_garbage(session, store, timedelta(0))
+    assert orphan in garbage.keys
+    with sessions.begin() as session:
+        add_checkpoint(session, None, "shirts", 1, TrainConfig(algo="iql").to_dict(), 7, str(run.resolve()), orphan)
+    with sessions() as session:
+        assert orphan not in remove(session, store, garbage).keys
+    assert store.exists(orphan)
 
 
 def test_prune_refuses_a_negative_grace(setup):

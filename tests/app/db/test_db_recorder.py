@@ -15,6 +15,7 @@ from app.db.interrupted import beat, mark_interrupted
 from app.db.loading import load_episodes
 from app.db.models import Episode, Frame, KeyEvent, Step, User
 from app.db.queries import get_or_create_user
+from app.db import recorder
 from app.db.recorder import EpisodeRecorder
 from vbt_core.data.codec import decode_physics, decode_png
 from vbt_core.protocols.events import KeyEvent as Event
@@ -169,6 +170,16 @@ def test_a_buffered_rollout_is_stored_whole_at_its_end_or_not_at_all(sessions):
     with pytest.raises(RuntimeError, match="no longer this tab's"):
         buffered.finish("complete", success=False, lift_fraction=0.25)
     assert rows(mid_episode) == ([], frames, [], 0), "nothing of it written past the sweep"
+
+
+def test_a_buffered_rollout_beats_while_it_plays(sessions, monkeypatch):
+    monkeypatch.setattr(recorder, "HEARTBEAT_S", 0.1)
+    rec = EpisodeRecorder(sessions, "evaluator", buffered=True)
+    rec.start("evaluation", 1, SIM_CONFIG, synthetic_obs(1, 0))
+    for i in range(3):
+        time.sleep(0.15)
+        rec.record(synthetic_step(i, ACTION, synthetic_obs(1, i + 1)))
+    assert mark_interrupted(sessions, timeout_s=0.2) == 0, "alive while it plays, though no step is stored yet"
 
 
 def test_real_simulator_episode_round_trips_losslessly(sessions):
