@@ -168,13 +168,11 @@ class EpisodeStep(BaseModel):
 
 
 class TrashIn(Body):
-    reason: Reason = Field(
-        description="why it goes to the trash (kept in the audit trail)")
+    reason: Reason = Field(description="why it goes to the trash (kept in the audit trail)")
 
 
 class DismissIn(Body):
-    note: Note = Field(
-        "", description="why the episode is kept (kept in the audit trail)")
+    note: Note = Field("", description="why the episode is kept (kept in the audit trail)")
 
 
 class DatasetRequest(Body):

@@ -5,8 +5,9 @@ Each `record` commits step i, frame i + 1 and the episode's step count together,
 frame. An A/B rollout, which is played again from its index alone if its worker dies, is
 recorded `buffered`: its steps are held and written with its end, in one transaction, so the
 batch's simulators do not queue for the store's write lock at every step. Every step is
-checked against the contract (vbt_core.contract) of the episode's simulator config first, so nothing malformed is stored; frames are encoded before the
-transaction opens, keeping write locks short.
+checked against the contract (vbt_core.contract) of the episode's simulator config first, so
+nothing malformed is stored; frames are encoded before the transaction opens, keeping write
+locks short.
 
     rec = EpisodeRecorder(session_factory, operator="scripted")
     result = EpisodeRunner(env, sink=rec).run("vbt", seed, source)
@@ -127,27 +128,23 @@ class EpisodeRecorder:
                "reward": float(step.reward), "terminal": bool(step.terminated),
                "truncated": bool(step.truncated), "phase": str(step.phase),
                "physics": encode_physics(step.physics), "info": _jsonable(dict(step.info))}
-        if self.buffered:
-            if time.monotonic() - self._beat_at > HEARTBEAT_S:  # what a stored step does otherwise
-                with self._sessions.begin() as session:
-                    if session.execute(update(Episode).where(self._mine(episode_id))
-                                       .values(heartbeat_at=utcnow())).rowcount != 1:
-                        self._swept(episode_id, "record")
-                self._beat_at = time.monotonic()
+        stored = not self.buffered  # a buffered step is held, and only beats now and then
+        if stored or time.monotonic() - self._beat_at > HEARTBEAT_S:
+            with self._sessions.begin() as session:
+                if stored:
+                    session.execute(insert(Step), [row])
+                    session.execute(insert(Frame), [frame])
+                    if events:
+                        session.execute(insert(KeyEvent), events)
+                live = session.execute(update(Episode).where(self._mine(episode_id)).values(
+                    heartbeat_at=utcnow(), **({"num_steps": index + 1} if stored else {}))).rowcount
+                if live != 1:
+                    session.rollback()  # store nothing past the sweep
+                    self._swept(episode_id, "record")
+            self._beat_at = time.monotonic()
+        if not stored:
             for table, rows in ((Step, [row]), (Frame, [frame]), (KeyEvent, events)):
                 self._held[table] += rows
-            self.num_steps, self._ended = index + 1, step.ended
-            return
-        with self._sessions.begin() as session:
-            session.execute(insert(Step), [row])
-            session.execute(insert(Frame), [frame])
-            if events:
-                session.execute(insert(KeyEvent), events)
-            live = session.execute(update(Episode).where(self._mine(episode_id))
-                                   .values(num_steps=index + 1, heartbeat_at=utcnow())).rowcount
-            if live != 1:
-                session.rollback()  # store nothing past the sweep
-                self._swept(episode_id, "record")
         self.num_steps = index + 1
         self._ended = step.ended
 

@@ -29,13 +29,15 @@ class Garbage:
     cached: dict[Path, int] = field(default_factory=dict)  # in this machine's cache: path -> bytes
 
 
-def _needed(session: Session) -> tuple[set[str], dict[str, int]]:
-    """The artifacts checkpoint rows name, and the furthest step each run registered."""
+def _needed(session: Session) -> tuple[set[str], set[str], dict[str, int]]:
+    """The artifacts checkpoint rows name, their digests (the cache's folder names), and the
+    furthest step each run registered."""
     rows = session.execute(select(Checkpoint.artifact, Checkpoint.path, Checkpoint.step)).all()
     reached: dict[str, int] = {}
     for _, path, step in rows:
         reached[Path(path).name] = max(reached.get(Path(path).name, -1), step)
-    return {artifact for artifact, _, _ in rows if artifact}, reached
+    named = {artifact for artifact, _, _ in rows if artifact}
+    return named, {Path(key).stem for key in named}, reached
 
 
 def _unneeded(key: str, named: set[str], reached: dict[str, int]) -> bool:
@@ -51,13 +53,12 @@ def _last_touched(path: Path) -> float:
 
 
 def find_garbage(session: Session, store: ArtifactStore, grace: timedelta = GRACE) -> Garbage:
-    named, reached = _needed(session)
+    named, digests, reached = _needed(session)
     before = datetime.now(timezone.utc) - grace
     garbage = Garbage()
     for meta in store.objects("checkpoints/") + store.objects("runs/"):
         if meta["modified"] < before and _unneeded(meta["key"], named, reached):
             garbage.keys[meta["key"]] = meta["size"]
-    digests = {Path(key).stem for key in named}
     cache = store.cache_dir / "checkpoints"
     # Cached checkpoints no row names, and what a killed process left half made (.part-*).
     leftovers = [*(cache.iterdir() if cache.is_dir() else []), *store.cache_dir.glob(".part-*")]
@@ -71,8 +72,7 @@ def remove(session: Session, store: ArtifactStore, garbage: Garbage) -> Garbage:
     """Delete `garbage`, asking the rows once more first: a tar found unnamed may have been
     registered since (a re-run job whose checkpoint has the same bytes reuses the object).
     What was deleted."""
-    named, reached = _needed(session)
-    digests = {Path(key).stem for key in named}
+    named, digests, reached = _needed(session)
     garbage = Garbage({k: n for k, n in garbage.keys.items() if _unneeded(k, named, reached)},
                       {p: n for p, n in garbage.cached.items() if p.name not in digests})
     store.delete(list(garbage.keys))
