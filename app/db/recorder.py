@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from sqlalchemy import and_, insert, select, update
+from sqlalchemy import and_, bindparam, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from app.db.flags import flag_saved
@@ -38,6 +38,15 @@ from vbt_core.protocols.runner import EpisodeResult, PastStep, StepRecord
 __all__ = ["EpisodeRecorder", "frame_row", "mark_interrupted"]
 
 HEARTBEAT_S = 10.0  # a buffered episode's heartbeat, well inside VBT_RECORDING_TIMEOUT_S (120 s)
+
+# A step's write in Core statements built once: the ORM's bulk insert and a WHERE clause built
+# afresh every step cost 1.4 ms of CPU a step against 0.6 (2026-12-23), in the cockpit's
+# per-keypress path and every collection step.
+_INSERT = {table: table.__table__.insert() for table in (Step, Frame, KeyEvent)}
+_EPISODES = Episode.__table__
+_BEAT = _EPISODES.update().where(_EPISODES.c.id == bindparam("b_episode"), _EPISODES.c.status == "recording",
+                                 _EPISODES.c.recorder == bindparam("b_token")).values(heartbeat_at=bindparam("b_now"))
+_ADVANCE = _BEAT.values(num_steps=bindparam("b_steps"))
 
 
 def _jsonable(value: Any) -> Any:
@@ -106,7 +115,7 @@ class EpisodeRecorder:
             session.add(episode)
             session.flush()
             frame["episode_id"] = episode.id
-            session.execute(insert(Frame), [frame])
+            session.connection().execute(_INSERT[Frame], frame)
         self.episode_id, self.num_steps, self._ended, self._spec = episode.id, 0, False, spec
         self._token, self._held, self._beat_at = token, self._no_rows(), time.monotonic()
         return episode.id
@@ -132,13 +141,15 @@ class EpisodeRecorder:
         stored = not self.buffered  # a buffered step is held, and only beats now and then
         if stored or time.monotonic() - self._beat_at > HEARTBEAT_S:
             with self._sessions.begin() as session:
+                connection = session.connection()
                 if stored:
-                    session.execute(insert(Step), [row])
-                    session.execute(insert(Frame), [frame])
+                    connection.execute(_INSERT[Step], row)
+                    connection.execute(_INSERT[Frame], frame)
                     if events:
-                        session.execute(insert(KeyEvent), events)
-                live = session.execute(update(Episode).where(self._mine(episode_id)).values(
-                    heartbeat_at=utcnow(), **({"num_steps": index + 1} if stored else {}))).rowcount
+                        connection.execute(_INSERT[KeyEvent], events)
+                mine = {"b_episode": episode_id, "b_token": self._token, "b_now": utcnow()}
+                live = (connection.execute(_ADVANCE, {**mine, "b_steps": index + 1}) if stored else
+                        connection.execute(_BEAT, mine)).rowcount
                 if live != 1:
                     session.rollback()  # store nothing past the sweep
                     self._swept(episode_id, "record")
@@ -207,7 +218,7 @@ class EpisodeRecorder:
         failed commit can be tried again."""
         for table, rows in self._held.items():
             if rows:
-                session.execute(insert(table), rows)
+                session.connection().execute(_INSERT[table], rows)
 
     def _mine(self, episode_id: int):
         """The episode, while it is recording and this recorder writes it."""
