@@ -27,6 +27,10 @@ POSTGRES_URL = os.environ.get("VBT_TEST_POSTGRES_URL")
 if TEST_STORE not in ("sqlite", "postgresql") or (TEST_STORE == "postgresql" and not POSTGRES_URL):
     raise pytest.UsageError("VBT_TEST_STORE is sqlite (default) or postgresql, the last with VBT_TEST_POSTGRES_URL set")
 only_sqlite = pytest.mark.skipif(TEST_STORE != "sqlite", reason="about the SQLite file itself")
+# Machines that share no disk cannot share a SQLite file: where the suite also runs on
+# PostgreSQL, such tests run in that pass only (once, on the store such a lab would use).
+on_shared_store = pytest.mark.skipif(TEST_STORE == "sqlite" and POSTGRES_URL is not None,
+                                     reason="machines that share no disk meet on PostgreSQL: run in its pass")
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-quic",
                  "--no-first-run", "--disable-component-update", "--disable-sync"]
 

@@ -44,8 +44,10 @@ HEARTBEAT_S = 10.0  # a buffered episode's heartbeat, well inside VBT_RECORDING_
 # per-keypress path and every collection step.
 _INSERT = {table: table.__table__.insert() for table in (Step, Frame, KeyEvent)}
 _EPISODES = Episode.__table__
-_BEAT = _EPISODES.update().where(_EPISODES.c.id == bindparam("b_episode"), _EPISODES.c.status == "recording",
-                                 _EPISODES.c.recorder == bindparam("b_token")).values(heartbeat_at=bindparam("b_now"))
+# The episode, while it is recording and this recorder writes it (parameters: `_whose`).
+_MINE = and_(_EPISODES.c.id == bindparam("b_episode"), _EPISODES.c.status == "recording",
+             _EPISODES.c.recorder == bindparam("b_token"))
+_BEAT = _EPISODES.update().where(_MINE).values(heartbeat_at=bindparam("b_now"))
 _ADVANCE = _BEAT.values(num_steps=bindparam("b_steps"))
 
 
@@ -147,7 +149,7 @@ class EpisodeRecorder:
                     connection.execute(_INSERT[Frame], frame)
                     if events:
                         connection.execute(_INSERT[KeyEvent], events)
-                mine = {"b_episode": episode_id, "b_token": self._token, "b_now": utcnow()}
+                mine = {**self._whose(episode_id), "b_now": utcnow()}
                 live = (connection.execute(_ADVANCE, {**mine, "b_steps": index + 1}) if stored else
                         connection.execute(_BEAT, mine)).rowcount
                 if live != 1:
@@ -184,11 +186,12 @@ class EpisodeRecorder:
         if status == "complete" and (self.num_steps == 0 or success is None or lift_fraction is None):
             raise ValueError("finish: a complete episode needs at least one step, success and lift_fraction")
         with self._sessions.begin() as session:
-            ended = session.execute(update(Episode).where(self._mine(episode_id)).values(
+            ended = session.connection().execute(_EPISODES.update().where(_MINE).values(
                 num_steps=self.num_steps, status=status, success=None if success is None else bool(success),
                 lift_fraction=None if lift_fraction is None else float(lift_fraction),
                 operator_success=None if operator_success is None else bool(operator_success),
-                conforms=None if conforms is None else bool(conforms), ended_at=utcnow(), recorder=None)).rowcount
+                conforms=None if conforms is None else bool(conforms), ended_at=utcnow(), recorder=None),
+                self._whose(episode_id)).rowcount
             if ended == 1:
                 self._insert_held(session)
         self._held = self._no_rows()  # written, or not ours to write any more
@@ -203,8 +206,9 @@ class EpisodeRecorder:
         (a swept one is already; one resumed elsewhere since is left alone)."""
         episode_id = self._recording("interrupt")
         with self._sessions.begin() as session:
-            if session.execute(update(Episode).where(self._mine(episode_id)).values(
-                    num_steps=self.num_steps, status="incomplete", ended_at=utcnow(), recorder=None)).rowcount == 1:
+            if session.connection().execute(_EPISODES.update().where(_MINE).values(
+                    num_steps=self.num_steps, status="incomplete", ended_at=utcnow(), recorder=None),
+                    self._whose(episode_id)).rowcount == 1:
                 self._insert_held(session)
         self._held = self._no_rows()
         self.episode_id = None
@@ -215,14 +219,15 @@ class EpisodeRecorder:
 
     def _insert_held(self, session: Session) -> None:
         """The held rows, in the caller's transaction: kept held until it commits, so that a
-        failed commit can be tried again."""
+        failed commit can be tried again. Each table's rows come from one builder, so all have
+        the same keys (Core compiles an executemany from the first row's)."""
         for table, rows in self._held.items():
             if rows:
                 session.connection().execute(_INSERT[table], rows)
 
-    def _mine(self, episode_id: int):
-        """The episode, while it is recording and this recorder writes it."""
-        return and_(Episode.id == episode_id, Episode.status == "recording", Episode.recorder == self._token)
+    def _whose(self, episode_id: int) -> dict[str, Any]:
+        """`_MINE`'s parameters for this recorder's episode."""
+        return {"b_episode": episode_id, "b_token": self._token}
 
     def _swept(self, episode_id: int, what: str) -> None:
         """The sweep took the episode while this writer stalled (and another tab may have

@@ -1,8 +1,9 @@
 """Machines that share no disk: the API and two workers, each on its own empty VBT_DATA_DIR,
-meet through the suite's store (SQLite file or PostgreSQL) and a real S3-compatible server.
-A `train` worker (the GPU box) trains; its folder is then deleted; an `evaluate` worker (a CPU
-box) plays the checkpoint's rollouts and the API serves its Q and V, both from the bucket. A
-worker killed mid-upload registers nothing; a train job killed on one box resumes on another."""
+meet through the suite's PostgreSQL (its SQLite file where it has none) and a real
+S3-compatible server. A `train` worker (the GPU box) trains; its folder is then deleted; an
+`evaluate` worker (a CPU box) plays the checkpoint's rollouts and the API serves its Q and V,
+both from the bucket. A worker killed mid-upload registers nothing; a train job killed on one
+box resumes on another."""
 
 from __future__ import annotations
 
@@ -28,9 +29,11 @@ from app.db.migrate import open_store
 from app.db.models import Checkpoint, Episode, EvaluationEpisode, Job
 from app.services.jobs import train_params as job_params
 from tests.app.worker.seed import seed_store, train_params
-from tests.conftest import new_database, server_env, start_server
+from tests.conftest import new_database, on_shared_store, server_env, start_server
 from vbt_core.learn import load_model
 from vbt_core.learn.analysis import batch_values
+
+pytestmark = on_shared_store
 
 
 def worker_once(data_dir: Path, database_url: str, *args: str) -> str:
