@@ -10,9 +10,9 @@ presses come at random (exponential gaps of mean 1 / pace, seeded per client), a
 operators' do: clients pressing in lockstep would measure four presses landing together every
 time, which operators at separate stations do not do. With `--held` (the default), one
 client and N then drive back to back with their scene's shirt lifted and held, the cloth
-moving (a sleeping simulator, SimConfig.sleep, rests it otherwise): each tab pinches it where the scripted operator would,
-through the gizmo and Space, and the bench fails unless each lift is over 50% after the pinch
-and after the last timed move.
+moving (a sleeping simulator, SimConfig.sleep, rests it otherwise): each tab pinches it where
+the scripted operator would, through the gizmo and Space, and the bench fails unless each lift
+is over 50% after the pinch and after the last timed move.
 The clients speak viser's own wire format (msgpack up, zstd-compressed msgpack windows down)
 like a browser. Fails if a run without the shirt held reaches p95 100 ms (issue 14's figure,
 for one client and for four, set for moves in free space; the held runs are reported). Usage: python bench/teleop.py [--steps N] [--clients N] [--pace HZ] [--no-held]

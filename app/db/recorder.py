@@ -185,17 +185,10 @@ class EpisodeRecorder:
             raise ValueError(f"status: expected one of {', '.join(FINISHED_STATUSES)}, got {status!r}")
         if status == "complete" and (self.num_steps == 0 or success is None or lift_fraction is None):
             raise ValueError("finish: a complete episode needs at least one step, success and lift_fraction")
-        with self._sessions.begin() as session:
-            ended = session.connection().execute(_EPISODES.update().where(_MINE).values(
-                num_steps=self.num_steps, status=status, success=None if success is None else bool(success),
-                lift_fraction=None if lift_fraction is None else float(lift_fraction),
-                operator_success=None if operator_success is None else bool(operator_success),
-                conforms=None if conforms is None else bool(conforms), ended_at=utcnow(), recorder=None),
-                self._whose(episode_id)).rowcount
-            if ended == 1:
-                self._insert_held(session)
-        self._held = self._no_rows()  # written, or not ours to write any more
-        if ended != 1:
+        if not self._end(episode_id, status=status, success=None if success is None else bool(success),
+                         lift_fraction=None if lift_fraction is None else float(lift_fraction),
+                         operator_success=None if operator_success is None else bool(operator_success),
+                         conforms=None if conforms is None else bool(conforms)):
             self._swept(episode_id, "finish")
         self.episode_id = None
         if status == "complete":
@@ -204,26 +197,28 @@ class EpisodeRecorder:
     def interrupt(self) -> None:
         """The writer goes away mid-episode (a closed tab): keep the episode as `incomplete`
         (a swept one is already; one resumed elsewhere since is left alone)."""
-        episode_id = self._recording("interrupt")
-        with self._sessions.begin() as session:
-            if session.connection().execute(_EPISODES.update().where(_MINE).values(
-                    num_steps=self.num_steps, status="incomplete", ended_at=utcnow(), recorder=None),
-                    self._whose(episode_id)).rowcount == 1:
-                self._insert_held(session)
-        self._held = self._no_rows()
+        self._end(self._recording("interrupt"), status="incomplete")
         self.episode_id = None
 
     @staticmethod
     def _no_rows() -> dict[type, list[dict]]:
         return {Step: [], Frame: [], KeyEvent: []}
 
-    def _insert_held(self, session: Session) -> None:
-        """The held rows, in the caller's transaction: kept held until it commits, so that a
+    def _end(self, episode_id: int, **values: Any) -> bool:
+        """Close the episode with `values` and write its held rows, in one transaction; False
+        if it is no longer this recorder's. The held rows are kept until that commits, so a
         failed commit can be tried again. Each table's rows come from one builder, so all have
         the same keys (Core compiles an executemany from the first row's)."""
-        for table, rows in self._held.items():
-            if rows:
-                session.connection().execute(_INSERT[table], rows)
+        with self._sessions.begin() as session:
+            connection = session.connection()
+            ended = connection.execute(_EPISODES.update().where(_MINE).values(
+                num_steps=self.num_steps, ended_at=utcnow(), recorder=None, **values),
+                self._whose(episode_id)).rowcount == 1
+            for table, rows in self._held.items():
+                if ended and rows:
+                    connection.execute(_INSERT[table], rows)
+        self._held = self._no_rows()  # written, or not ours to write any more
+        return ended
 
     def _whose(self, episode_id: int) -> dict[str, Any]:
         """`_MINE`'s parameters for this recorder's episode."""
