@@ -523,7 +523,8 @@ class BranchJobIn(Body):
 class SuccessJobIn(Body):
     """Train the success model on the decided majority labels (it orders the labeling queue)."""
     kind: Literal["success"]
-    steps: int = Field(300, ge=1, le=100_000, description="gradient steps per fold")
+    steps: int = Field(300, ge=1, le=100_000, description="gradient steps per model")
+    members: int = Field(5, ge=1, le=20, description="models per fold, of different seeds, averaged")
     seed: int = Field(0, ge=0, le=2**31 - 1)
 
 

@@ -4,9 +4,11 @@ contradicts is flagged for review. The policies' encoder family (encoders.py) wi
 logit on top, trained by binary cross-entropy on decided majority labels.
 
 Its accuracy is measured out of fold: the labelled episodes are split into `folds` parts,
-each part predicted by a model trained on the others, so every labelled episode has a
-prediction from a model that never saw its label (and a wrong majority in the training set
-cannot be memorised into agreeing with itself). Unlabelled episodes get the folds' mean.
+each part predicted by models trained on the others, so every labelled episode has a
+prediction from models that never saw its label (and a wrong majority in the training set
+cannot be memorised into agreeing with itself). Each fold averages `members` models of
+different seeds, trained on mirrored samples as well: one model's held-out accuracy moved
+2-3 points with its seed (docs/measurements.md). Unlabelled episodes get every model's mean.
 
     fit = cross_fit({"wrist": (N, H, W, 3) uint8, ...}, labels, SuccessConfig())
     fit.out_of_fold        # (N,) P(success) of each labelled episode
@@ -43,11 +45,15 @@ class SuccessConfig:
     batch_size: int = 64
     learning_rate: float = 1e-3
     folds: int = 2
+    members: int = 5  # models per fold, of different seeds, averaged
+    # Each training sample mirrored left-right at random, every camera alike: a mirrored
+    # scene succeeds as the scene does (a policy's actions would not mirror with it).
+    mirror: bool = True
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.steps < 1 or self.batch_size < 1 or self.learning_rate <= 0:
-            raise ValueError("success model: steps and batch_size >= 1, learning_rate > 0")
+        if self.steps < 1 or self.batch_size < 1 or self.members < 1 or self.learning_rate <= 0:
+            raise ValueError("success model: steps, batch_size and members >= 1, learning_rate > 0")
         if self.folds < 2:
             raise ValueError(f"success model: folds >= 2 (each label predicted by a model that never saw it), got {self.folds}")
 
@@ -75,7 +81,7 @@ class SuccessClassifier(nn.Module):
 @dataclass
 class SuccessFit:
     config: SuccessConfig
-    params: list  # one parameter tree per fold
+    params: list  # members parameter trees per fold, fold by fold
     out_of_fold: np.ndarray  # (N,) P(success) of each labelled episode, from the fold that left it out
     fold: np.ndarray  # (N,) which fold each labelled episode was held out in
 
@@ -83,6 +89,14 @@ class SuccessFit:
 def _prepare(frames: dict[str, np.ndarray], size: int) -> dict[str, jax.Array]:
     """{camera: (N, H, W, 3) uint8} -> {camera: (N, size, size, 1, 3) float in [0, 1]}."""
     return {camera: resize_frames(jnp.asarray(x)[:, None], size) for camera, x in sorted(frames.items())}
+
+
+@jax.jit
+def mirror(key: jax.Array, frames: dict[str, jax.Array]) -> dict[str, jax.Array]:
+    """Each sample's frames (B, s, s, T, 3) flipped left-right with probability 1/2, every
+    camera of a sample alike."""
+    flip = jax.random.bernoulli(key, 0.5, (len(next(iter(frames.values()))),))[:, None, None, None, None]
+    return {camera: jnp.where(flip, x[:, :, ::-1], x) for camera, x in frames.items()}
 
 
 def _train_one(prepared: dict[str, jax.Array], labels: np.ndarray, config: SuccessConfig, seed: int):
@@ -106,8 +120,10 @@ def _train_one(prepared: dict[str, jax.Array], labels: np.ndarray, config: Succe
     rng = np.random.default_rng(seed)
     for _ in range(config.steps):
         index = rng.integers(0, n, min(config.batch_size, n))
-        key, augment_key = jax.random.split(key)
+        key, augment_key, mirror_key = jax.random.split(key, 3)
         batch = augment(augment_key, {c: x[index] for c, x in prepared.items()}, config.augment)
+        if config.mirror:
+            batch = mirror(mirror_key, batch)
         params, state, _ = update(params, state, batch, targets[index])
     return params
 
@@ -118,7 +134,8 @@ def _probabilities(params, prepared: dict[str, jax.Array], net: NetConfig) -> ja
 
 
 def cross_fit(frames: dict[str, np.ndarray], labels: np.ndarray, config: SuccessConfig) -> SuccessFit:
-    """Train one model per fold on the other folds' labels; every label is predicted out of fold."""
+    """Train `members` models per fold on the other folds' labels; every label is predicted
+    out of fold, by the mean of its fold's models."""
     labels = np.asarray(labels, bool)
     n = len(labels)
     if n < 2 * config.folds or labels.all() or not labels.any():
@@ -129,15 +146,16 @@ def cross_fit(frames: dict[str, np.ndarray], labels: np.ndarray, config: Success
     out_of_fold, params = np.zeros(n), []
     for k in range(config.folds):
         train = fold != k
-        fold_params = _train_one({c: x[train] for c, x in prepared.items()}, labels[train], config, config.seed + k)
-        params.append(fold_params)
-        out_of_fold[~train] = np.asarray(_probabilities(fold_params, {c: x[~train] for c, x in prepared.items()},
-                                                        config.net))
+        training, held_out = ({c: x[rows] for c, x in prepared.items()} for rows in (train, ~train))
+        members = [_train_one(training, labels[train], config, (config.seed * config.folds + k) * config.members + m)
+                   for m in range(config.members)]
+        params.extend(members)
+        out_of_fold[~train] = np.mean([np.asarray(_probabilities(p, held_out, config.net)) for p in members], axis=0)
     return SuccessFit(config, params, out_of_fold, fold)
 
 
 def predict(params: list, frames: dict[str, np.ndarray], config: SuccessConfig, batch: int = 256) -> np.ndarray:
-    """(N,) P(success): the mean of the folds' models."""
+    """(N,) P(success): the mean of every fold's models."""
     n = len(next(iter(frames.values())))
     out = np.zeros(n)
     for start in range(0, n, batch):
@@ -147,7 +165,7 @@ def predict(params: list, frames: dict[str, np.ndarray], config: SuccessConfig, 
 
 
 def to_bytes(fit: SuccessFit) -> bytes:
-    """The folds' parameters and the config, in one file (flax msgpack)."""
+    """Every model's parameters and the config, in one file (flax msgpack)."""
     return flax.serialization.msgpack_serialize({"config": json.dumps(fit.config.to_dict()),
                                                  "params": {str(i): p for i, p in enumerate(fit.params)}})
 

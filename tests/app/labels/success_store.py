@@ -69,7 +69,7 @@ def build(sessions, decided: int = 48, undecided: int = 12, wrong: int = 2) -> d
 def train(sessions, data_dir, steps: int = 150) -> int:
     """Queue a success job and run it with the worker's own loop; returns the job's id."""
     with sessions() as session:
-        job = create_job(session, "success", success_params(session, {"steps": steps}))
+        job = create_job(session, "success", success_params(session, {"steps": steps, "members": 2}))
         session.commit()
         job_id = job.id
     settings = Settings(data_dir=data_dir, worker_kinds="success")

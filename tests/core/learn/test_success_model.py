@@ -1,10 +1,13 @@
-"""The success classifier learns what the final frames show, measured out of fold; labels
-that images do not explain give chance accuracy; a saved model predicts what it did."""
+"""The success classifier learns what the final frames show, measured out of fold by the
+mean of each fold's models; labels that images do not explain give chance accuracy; a saved
+model predicts what it did; mirroring flips a sample's cameras together."""
 
+import jax
 import numpy as np
 import pytest
 
-from vbt_core.learn.success_model import SuccessConfig, calibration, cross_fit, from_bytes, predict, to_bytes
+from vbt_core.learn.success_model import (SuccessConfig, calibration, cross_fit, from_bytes, mirror, predict,
+                                          to_bytes)
 
 
 def frames(n: int, seed: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
@@ -18,7 +21,7 @@ def frames(n: int, seed: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
     return images, labels
 
 
-CONFIG = SuccessConfig(steps=150)
+CONFIG = SuccessConfig(steps=150, members=2)
 
 
 def test_out_of_fold_accuracy_follows_what_the_frames_show():
@@ -26,6 +29,12 @@ def test_out_of_fold_accuracy_follows_what_the_frames_show():
     fit = cross_fit(images, labels, CONFIG)
     assert sorted(set(fit.fold)) == [0, 1] and len(fit.out_of_fold) == 96
     assert ((fit.out_of_fold > 0.5) == labels).mean() >= 0.9
+    assert len(fit.params) == CONFIG.folds * CONFIG.members
+    for k in range(CONFIG.folds):  # each held-out episode: the mean of its own fold's models, none other
+        held_out = {camera: x[fit.fold == k] for camera, x in images.items()}
+        own = fit.params[k * CONFIG.members:(k + 1) * CONFIG.members]
+        assert np.allclose(predict(own, held_out, CONFIG), fit.out_of_fold[fit.fold == k], rtol=0, atol=1e-7)
+        assert not np.allclose(predict(own[:1], held_out, CONFIG), fit.out_of_fold[fit.fold == k], rtol=0, atol=1e-7)
     shuffled = np.random.default_rng(1).permutation(labels)  # labels the frames do not explain
     unexplained = cross_fit(images, shuffled, CONFIG)
     assert ((unexplained.out_of_fold > 0.5) == shuffled).mean() < 0.75
@@ -44,6 +53,22 @@ def test_bad_labels_and_configs_are_refused():
         cross_fit(images, np.ones(8, bool), CONFIG)
     with pytest.raises(ValueError, match="folds"):
         SuccessConfig(folds=1)
+    with pytest.raises(ValueError, match="members"):
+        SuccessConfig(members=0)
+
+
+def test_mirror_flips_each_sample_left_right_every_camera_alike():
+    rng = np.random.default_rng(0)
+    frames = {camera: rng.random((64, 8, 8, 1, 3)).astype(np.float32) for camera in ("overhead", "wrist")}
+    out = mirror(jax.random.key(0), frames)
+    flipped = {}
+    for camera, x in frames.items():
+        y = np.asarray(out[camera])
+        mirrored = np.array([np.array_equal(y[i], x[i, :, ::-1]) for i in range(64)])
+        kept = np.array([np.array_equal(y[i], x[i]) for i in range(64)])
+        assert (mirrored | kept).all()  # each sample as it was, or mirrored left-right
+        flipped[camera] = mirrored
+    assert np.array_equal(flipped["overhead"], flipped["wrist"]) and 16 < flipped["wrist"].sum() < 48
 
 
 def test_calibration_bins_hold_every_prediction_once():
