@@ -2,6 +2,8 @@
 mean of each fold's models; labels that images do not explain give chance accuracy; a saved
 model predicts what it did; mirroring flips a sample's cameras together."""
 
+import dataclasses
+
 import jax
 import numpy as np
 import pytest
@@ -36,7 +38,7 @@ def test_out_of_fold_accuracy_follows_what_the_frames_show():
         assert np.allclose(predict(own, held_out, CONFIG), fit.out_of_fold[fit.fold == k], rtol=0, atol=1e-7)
         assert not np.allclose(predict(own[:1], held_out, CONFIG), fit.out_of_fold[fit.fold == k], rtol=0, atol=1e-7)
     shuffled = np.random.default_rng(1).permutation(labels)  # labels the frames do not explain
-    unexplained = cross_fit(images, shuffled, CONFIG)
+    unexplained = cross_fit(images, shuffled, dataclasses.replace(CONFIG, members=1))
     assert ((unexplained.out_of_fold > 0.5) == shuffled).mean() < 0.75
 
     config, params = from_bytes(to_bytes(fit))
