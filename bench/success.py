@@ -77,7 +77,7 @@ def main() -> None:
     parser.add_argument("--labelled", type=float, default=0.5, help="share voted on before training")
     parser.add_argument("--error", type=float, default=0.1, help="each simulated vote's chance of being wrong")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--steps", type=int, default=None, help="the success model's gradient steps per fold")
+    parser.add_argument("--steps", type=int, default=None, help="the success model's gradient steps per model")
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
     folder = Path(tempfile.mkdtemp(prefix="vbt-bench-success-"))

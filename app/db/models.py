@@ -434,7 +434,7 @@ class SuccessModel(Base):
 
 class SuccessPrediction(Base):
     """A success model's P(success) for one episode: out of fold for a decided episode (from
-    the fold that left its label out), the folds' mean for the others."""
+    the fold that left its label out), every model's mean for the others."""
 
     __tablename__ = "success_predictions"
 

@@ -55,7 +55,7 @@ class SuccessConfig:
         if self.steps < 1 or self.batch_size < 1 or self.members < 1 or self.learning_rate <= 0:
             raise ValueError("success model: steps, batch_size and members >= 1, learning_rate > 0")
         if self.folds < 2:
-            raise ValueError(f"success model: folds >= 2 (each label predicted by a model that never saw it), got {self.folds}")
+            raise ValueError(f"success model: folds >= 2 (each label predicted by models that never saw it), got {self.folds}")
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -99,32 +99,37 @@ def mirror(key: jax.Array, frames: dict[str, jax.Array]) -> dict[str, jax.Array]
     return {camera: jnp.where(flip, x[:, :, ::-1], x) for camera, x in frames.items()}
 
 
-def _train_one(prepared: dict[str, jax.Array], labels: np.ndarray, config: SuccessConfig, seed: int):
-    model = SuccessClassifier(config.net)
-    key, init_key = jax.random.split(jax.random.key(seed))
-    params = model.init(init_key, {c: x[:1] for c, x in prepared.items()})
-    optimiser = optax.adamw(config.learning_rate, weight_decay=1e-4)
-    state = optimiser.init(params)
+def _optimiser(learning_rate: float) -> optax.GradientTransformation:
+    return optax.adamw(learning_rate, weight_decay=1e-4)
+
+
+@partial(jax.jit, static_argnames=("net", "learning_rate"))
+def _update(params, state, batch: dict[str, jax.Array], y: jax.Array, net: NetConfig, learning_rate: float):
+    """One gradient step of binary cross-entropy; compiled once for every fold and member."""
+    def loss_fn(p):
+        return optax.sigmoid_binary_cross_entropy(SuccessClassifier(net).apply(p, batch), y).mean()
+
+    grads = jax.grad(loss_fn)(params)
+    updates, state = _optimiser(learning_rate).update(grads, state, params)
+    return optax.apply_updates(params, updates), state
+
+
+def _train_one(prepared: dict[str, jax.Array], labels: np.ndarray, config: SuccessConfig, fold: int, member: int):
+    """One model on `prepared`'s samples; its draws depend on (config.seed, fold, member) alone."""
+    stream = fold * config.members + member
+    key, init_key = jax.random.split(jax.random.fold_in(jax.random.key(config.seed), stream))
+    params = SuccessClassifier(config.net).init(init_key, {c: x[:1] for c, x in prepared.items()})
+    state = _optimiser(config.learning_rate).init(params)
     targets = jnp.asarray(labels, jnp.float32)
     n = len(labels)
-
-    @jax.jit
-    def update(params, state, batch, y):
-        def loss_fn(p):
-            return optax.sigmoid_binary_cross_entropy(model.apply(p, batch), y).mean()
-
-        loss, grads = jax.value_and_grad(loss_fn)(params)
-        updates, state = optimiser.update(grads, state, params)
-        return optax.apply_updates(params, updates), state, loss
-
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng((config.seed, stream))
     for _ in range(config.steps):
         index = rng.integers(0, n, min(config.batch_size, n))
         key, augment_key, mirror_key = jax.random.split(key, 3)
         batch = augment(augment_key, {c: x[index] for c, x in prepared.items()}, config.augment)
         if config.mirror:
             batch = mirror(mirror_key, batch)
-        params, state, _ = update(params, state, batch, targets[index])
+        params, state = _update(params, state, batch, targets[index], config.net, config.learning_rate)
     return params
 
 
@@ -147,8 +152,7 @@ def cross_fit(frames: dict[str, np.ndarray], labels: np.ndarray, config: Success
     for k in range(config.folds):
         train = fold != k
         training, held_out = ({c: x[rows] for c, x in prepared.items()} for rows in (train, ~train))
-        members = [_train_one(training, labels[train], config, (config.seed * config.folds + k) * config.members + m)
-                   for m in range(config.members)]
+        members = [_train_one(training, labels[train], config, k, m) for m in range(config.members)]
         params.extend(members)
         out_of_fold[~train] = np.mean([np.asarray(_probabilities(p, held_out, config.net)) for p in members], axis=0)
     return SuccessFit(config, params, out_of_fold, fold)

@@ -73,6 +73,13 @@ def test_mirror_flips_each_sample_left_right_every_camera_alike():
     assert np.array_equal(flipped["overhead"], flipped["wrist"]) and 16 < flipped["wrist"].sum() < 48
 
 
+def test_mirroring_changes_what_is_learned():
+    images, labels = frames(16, 3)  # the same draws either way: only the flips differ
+    on, off = (cross_fit(images, labels, dataclasses.replace(CONFIG, steps=3, members=1, mirror=m)).out_of_fold
+               for m in (True, False))
+    assert not np.allclose(on, off, rtol=0, atol=1e-7)
+
+
 def test_calibration_bins_hold_every_prediction_once():
     p, outcome = np.array([0.05, 0.1, 0.5, 0.55, 0.95, 1.0]), np.array([0, 0, 1, 0, 1, 1], bool)
     bins = calibration(p, outcome)
