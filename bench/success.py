@@ -16,7 +16,8 @@
    copy of the store. After every vote, an episode's label is its majority once decided, the
    model's prediction before; `correct` is the share of the pool whose label matches the
    simulator. For the share random order reaches at 25%, 50% and 75% of the votes a full
-   pass takes, the votes uncertainty-first needs to reach it.
+   pass takes, the votes uncertainty-first needs to reach it (null while random order is
+   still at the model's own share: nothing to reach).
 """
 
 from __future__ import annotations
@@ -155,10 +156,14 @@ def main() -> None:
     for share in (0.25, 0.5, 0.75):
         budget = int(round(share * full))
         target = curves["random"][budget]
-        reached = int(np.argmax(curves["uncertainty_first"] >= target - 1e-12))
+        # Where random order has not yet bettered the model's own labels there is nothing to
+        # reach (0 votes would "save" 100%): null.
+        reached = (int(np.argmax(curves["uncertainty_first"] >= target - 1e-12))
+                   if target > curves["random"][0] + 1e-12 else None)
         needed[f"{int(share * 100)}%"] = {"random_votes": budget, "correct_share": round(float(target), 4),
                                           "uncertainty_first_votes": reached,
-                                          "votes_saved": round(1 - reached / budget, 3) if budget else None}
+                                          "votes_saved": round(1 - reached / budget, 3) if budget and reached is not None
+                                          else None}
     sessions.kw["bind"].dispose()
     shutil.rmtree(folder, ignore_errors=True)
     print(json.dumps({
