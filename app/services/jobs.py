@@ -69,8 +69,9 @@ def analyze_params(session: Session, values: dict[str, Any]) -> dict:
 
 
 def success_params(session: Session, values: dict[str, Any]) -> dict:
-    """{"steps", "members", "seed"} of the success model (vbt_core/learn/success_model.py), checked by
-    its config; decided labels are counted when the job runs (the store may gain more)."""
+    """{"steps", "members", "seed"} of the success model (vbt_core/learn/success_model.py),
+    checked by its config; decided labels are counted when the job runs (the store may gain
+    more)."""
     values = {"seed": 0, **values}
     SuccessConfig(**values)
     return values
