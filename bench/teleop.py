@@ -15,7 +15,8 @@ the scripted operator would, through the gizmo and Space, and the bench fails un
 is over 50% after the pinch and after the last timed move.
 The clients speak viser's own wire format (msgpack up, zstd-compressed msgpack windows down)
 like a browser. Fails if a run without the shirt held reaches p95 100 ms (issue 14's figure,
-for one client and for four, set for moves in free space; the held runs are reported). Usage: python bench/teleop.py [--steps N] [--clients N] [--pace HZ] [--no-held]
+for one client and for four, set for moves in free space; the held runs are reported).
+Usage: python bench/teleop.py [--steps N] [--clients N] [--pace HZ] [--no-held]
 """
 
 from __future__ import annotations

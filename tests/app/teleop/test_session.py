@@ -78,8 +78,8 @@ def test_interrupted_episode_resumes_where_it_stopped(sessions):
 def test_an_episode_recorded_before_the_simulator_slept_resumes_in_the_simulator_it_ran_in(sessions):
     """An incomplete episode of an awake simulator (stored before sleeping existed: no `sleep`
     key) resumes, in a cockpit whose simulator sleeps (SimConfig.sleep), in its own simulator,
-    where its stored state fits, and steps on there; the next new scene is the cockpit's again. A resume that cannot restore
-    leaves the episode incomplete, not stuck recording."""
+    where its stored state fits, and steps on there; the next new scene is the cockpit's again.
+    A resume that cannot restore leaves the episode incomplete, not stuck recording."""
     awake = SimConfig(image_height=32, image_width=32, sleep=False)
     session = TeleopSession(sessions, "dora", awake)
     session.new_scene(5)
