@@ -5,7 +5,10 @@ updated camera images received, and `steps_per_s` sustained over the run, for on
 driving back to back (the next move as soon as both images are in); `runs`: the same figures
 for one client and, with `--clients N`, N clients driving their own tabs at once (each operator
 their own simulator), back to back and then at a person's pace (`--pace`, moves a second per
-client, each still waiting for both images), in the same process. At a pace, each client's
+client, each still waiting for both images). Each client is a process of its own, as a browser
+tab is, so that none shares the cockpit's GIL; each run also prints the CPU a move costs the
+cockpit's process and the clients (`cpu_ms_per_move`): N clients back to back on C cores take
+at least N x that / C a round, whatever the scheduling. At a pace, each client's
 presses come at random (exponential gaps of mean 1 / pace, seeded per client), as independent
 operators' do: clients pressing in lockstep would measure four presses landing together every
 time, which operators at separate stations do not do. With `--held` (the default), one
@@ -25,8 +28,9 @@ import argparse
 import json
 import re
 import socket
+import subprocess
+import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 
@@ -175,36 +179,55 @@ def drive(client: ViserClient, images: set[str], moves: tuple[str, str], steps: 
     return latencies
 
 
-def measure(port: int, tokens: list[str], steps: int, pace: float = 0.0, held: bool = False) -> dict:
-    """`len(tokens)` operators, each on a tab of their own, driving at once; `held`: each
-    first lifts its scene's shirt (scenes HELD_SEED, HELD_SEED + 1, ...) and moves it."""
-    clients = [logged_in(port, token, HELD_SEED + i if held else None) for i, token in enumerate(tokens)]
+def operator(port: int, token: str, index: int, steps: int, pace: float, held: bool) -> None:
+    """One operator's browser tab, in a process of its own as a browser's is (run by `measure`):
+    log in (and lift the shirt), print "ready", wait for "go" on stdin, drive, print the result."""
+    client, images, moves = logged_in(port, token, HELD_SEED + index if held else None)
     if held:
-        for i, (client, _, _) in enumerate(clients):
-            hold_the_shirt(client, HELD_SEED + i)
-    results: list[list[float]] = [[] for _ in clients]
+        hold_the_shirt(client, HELD_SEED + index)
+    print("ready", flush=True)
+    assert sys.stdin.readline().strip() == "go"
+    cpu, started = time.process_time(), time.monotonic()
+    latencies = drive(client, images, moves, steps, pace, seed=index)
+    finished, cpu = time.monotonic(), time.process_time() - cpu
+    if held:  # still held after the timed moves (one more to see the lift): they moved the cloth
+        client.trigger(moves[1])
+        lift = settle(client)
+        assert lift is not None and lift > 0.5, f"a held shirt fell while driving (lift {lift})"
+    client.ws.close()
+    print(json.dumps({"latencies": latencies, "started": started, "finished": finished, "cpu_s": cpu}), flush=True)
 
-    def run(i: int) -> None:
-        results[i] = drive(*clients[i], steps, pace, seed=i)
 
-    threads = [threading.Thread(target=run, args=(i,)) for i in range(len(clients))]
-    started = time.perf_counter()
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join()
-    elapsed = time.perf_counter() - started
-    for client, _, moves in clients:
-        if held:  # still held after the timed moves (one more to see the lift): they moved the cloth
-            client.trigger(moves[1])
-            lift = settle(client)
-            assert lift is not None and lift > 0.5, f"a held shirt fell while driving (lift {lift})"
-        client.ws.close()
-    ms = 1000 * np.asarray([x for r in results for x in r])
+def measure(port: int, tokens: list[str], steps: int, pace: float = 0.0, held: bool = False) -> dict:
+    """`len(tokens)` operators, each on a tab of their own in a process of their own (a browser
+    shares neither the cockpit's interpreter nor its GIL), driving at once once all are ready;
+    `held`: each first lifts its scene's shirt (scenes HELD_SEED, HELD_SEED + 1, ...) and moves
+    it. The cockpit's CPU a move is this process's (the cockpit's threads) over the timed part."""
+    children = [subprocess.Popen([sys.executable, __file__, "--operator", str(port), token, str(i), str(steps), str(pace),
+                                  str(int(held))], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+                for i, token in enumerate(tokens)]
+    try:
+        for child in children:
+            assert child.stdout.readline().strip() == "ready", "an operator's tab failed before driving"
+        cockpit_cpu = time.process_time()
+        for child in children:
+            child.stdin.write("go\n")
+            child.stdin.flush()
+        results = [json.loads(child.stdout.readline()) for child in children]
+        cockpit_cpu = time.process_time() - cockpit_cpu
+    finally:
+        for child in children:
+            if child.wait(timeout=60) != 0:
+                raise SystemExit(f"an operator's tab failed (exit {child.returncode})")
+    ms = 1000 * np.asarray([x for r in results for x in r["latencies"]])
     assert len(ms) == steps * len(tokens), "every client got both images of every step"
-    return {"clients": len(tokens), "pace_hz": pace or None, "shirt_held": held, "steps": steps, "latency_ms_p50": round(float(np.percentile(ms, 50)), 1),
+    elapsed = max(r["finished"] for r in results) - min(r["started"] for r in results)
+    return {"clients": len(tokens), "pace_hz": pace or None, "shirt_held": held, "steps": steps,
+            "latency_ms_p50": round(float(np.percentile(ms, 50)), 1),
             "latency_ms_p95": round(float(np.percentile(ms, 95)), 1),
-            "steps_per_s_total": round(len(ms) / elapsed, 2)}
+            "steps_per_s_total": round(len(ms) / elapsed, 2),
+            "cpu_ms_per_move": {"cockpit": round(1000 * cockpit_cpu / len(ms), 1),
+                                "clients": round(1000 * sum(r["cpu_s"] for r in results) / len(ms), 1)}}
 
 
 def main() -> None:
@@ -216,7 +239,12 @@ def main() -> None:
                                                                 "(0: none)")
     parser.add_argument("--held", action=argparse.BooleanOptionalAction, default=True,
                         help="also drive back to back with each tab's shirt lifted and held (the cloth awake)")
+    parser.add_argument("--operator", nargs=6, help=argparse.SUPPRESS)  # one tab's process (measure)
     args = parser.parse_args()
+    if args.operator:
+        port, token, index, steps, pace, held = args.operator
+        operator(int(port), token, int(index), int(steps), float(pace), bool(int(held)))
+        return
     root = Path(tempfile.mkdtemp(prefix="vbt-bench-teleop-"))
     sessions = open_store(f"sqlite:///{root / 'vbt.db'}")
     with sessions.begin() as session:
