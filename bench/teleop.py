@@ -32,6 +32,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from contextlib import ExitStack
 from pathlib import Path
 
 import msgspec
@@ -51,6 +52,7 @@ P95_LIMIT_MS = 100  # issue 14: command to both new images, one client or four
 HELD_SEED = 1000  # the scenes of the runs that hold the shirt (chosen once, before any run)
 HELD_STEPS = 40  # moves per client with the shirt held: the pinch takes ~30 of the episode's 100
 LIFT_SHOWN = re.compile(r"lift (\d+)%")
+TAG = "bench-teleop: "  # marks the lines an operator's process prints for `measure`
 
 
 def free_port() -> int:
@@ -179,46 +181,70 @@ def drive(client: ViserClient, images: set[str], moves: tuple[str, str], steps: 
     return latencies
 
 
+def read_tagged(stream, tag: str) -> str:
+    """The rest of the next line of `stream` that starts with `tag` (a library may print lines
+    of its own); EOFError if the stream ends first (the process at the other end failed)."""
+    for line in stream:
+        if line.startswith(tag):
+            return line[len(tag):].strip()
+    raise EOFError(f"no {tag!r} line")
+
+
 def operator(port: int, token: str, index: int, steps: int, pace: float, held: bool) -> None:
     """One operator's browser tab, in a process of its own as a browser's is (run by `measure`):
-    log in (and lift the shirt), print "ready", wait for "go" on stdin, drive, print the result."""
+    log in (and lift the shirt), say it is ready, drive on "go", print the result, and on "end"
+    (every tab done driving) check the held shirt and close."""
     client, images, moves = logged_in(port, token, HELD_SEED + index if held else None)
     if held:
         hold_the_shirt(client, HELD_SEED + index)
-    print("ready", flush=True)
-    assert sys.stdin.readline().strip() == "go"
+    print(f"{TAG}ready", flush=True)
+    read_tagged(sys.stdin, "go")
     cpu, started = time.process_time(), time.monotonic()
     latencies = drive(client, images, moves, steps, pace, seed=index)
     finished, cpu = time.monotonic(), time.process_time() - cpu
+    print(TAG + json.dumps({"latencies": latencies, "started": started, "finished": finished, "cpu_s": cpu}), flush=True)
+    read_tagged(sys.stdin, "end")
     if held:  # still held after the timed moves (one more to see the lift): they moved the cloth
         client.trigger(moves[1])
         lift = settle(client)
-        assert lift is not None and lift > 0.5, f"a held shirt fell while driving (lift {lift})"
+        if lift is None or lift <= 0.5:
+            raise SystemExit(f"a held shirt fell while driving (lift {lift})")
     client.ws.close()
-    print(json.dumps({"latencies": latencies, "started": started, "finished": finished, "cpu_s": cpu}), flush=True)
 
 
 def measure(port: int, tokens: list[str], steps: int, pace: float = 0.0, held: bool = False) -> dict:
     """`len(tokens)` operators, each on a tab of their own in a process of their own (a browser
     shares neither the cockpit's interpreter nor its GIL), driving at once once all are ready;
     `held`: each first lifts its scene's shirt (scenes HELD_SEED, HELD_SEED + 1, ...) and moves
-    it. The cockpit's CPU a move is this process's (the cockpit's threads) over the timed part."""
-    children = [subprocess.Popen([sys.executable, __file__, "--operator", str(port), token, str(i), str(steps), str(pace),
-                                  str(int(held))], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-                for i, token in enumerate(tokens)]
-    try:
-        for child in children:
-            assert child.stdout.readline().strip() == "ready", "an operator's tab failed before driving"
-        cockpit_cpu = time.process_time()
-        for child in children:
-            child.stdin.write("go\n")
-            child.stdin.flush()
-        results = [json.loads(child.stdout.readline()) for child in children]
-        cockpit_cpu = time.process_time() - cockpit_cpu
-    finally:
-        for child in children:
-            if child.wait(timeout=60) != 0:
-                raise SystemExit(f"an operator's tab failed (exit {child.returncode})")
+    it. The cockpit's CPU a move is this process's (the cockpit's threads) from "go" until every
+    tab has reported."""
+    with ExitStack() as stack:
+        children = [stack.enter_context(subprocess.Popen(
+            [sys.executable, __file__, "--operator", str(port), token, str(i), str(steps), str(pace), str(int(held))],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)) for i, token in enumerate(tokens)]
+
+        def tell(word: str) -> None:
+            for child in children:
+                child.stdin.write(word + "\n")
+                child.stdin.flush()
+
+        try:
+            for child in children:
+                read_tagged(child.stdout, f"{TAG}ready")
+            cockpit_cpu = time.process_time()
+            tell("go")
+            results = [json.loads(read_tagged(child.stdout, TAG)) for child in children]
+            cockpit_cpu = time.process_time() - cockpit_cpu
+            tell("end")
+            failed = any(child.wait(timeout=120) for child in children)
+        except (EOFError, BrokenPipeError):
+            failed = True
+        finally:
+            for child in children:  # none left waiting for a word that will not come
+                if child.poll() is None:
+                    child.kill()
+        if failed:
+            raise SystemExit(f"an operator's tab failed (exit codes {[c.wait() for c in children]}; its error is above)")
     ms = 1000 * np.asarray([x for r in results for x in r["latencies"]])
     assert len(ms) == steps * len(tokens), "every client got both images of every step"
     elapsed = max(r["finished"] for r in results) - min(r["started"] for r in results)
