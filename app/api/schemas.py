@@ -472,7 +472,9 @@ class NetIn(Body):
     # Bounded so that a network too large to train is refused here, not by the worker's memory.
     image_size: int = Field(ge=8, le=512)
     channels: list[Annotated[int, Field(ge=1, le=1024)]] = Field(min_length=1, max_length=6)
-    blocks: list[Annotated[int, Field(ge=0, le=8)]] | Annotated[int, Field(ge=0, le=8)] = 1
+    blocks: Annotated[list[Annotated[int, Field(ge=0, le=8)]], Field(min_length=1, max_length=6)] | Annotated[
+        int, Field(ge=0, le=8)] = Field(1, description="residual blocks after each stage: one count per stage of "
+                                                       "`channels`, or one for all")
     feature_dim: int = Field(ge=1, le=4096)
     hidden_dims: list[Annotated[int, Field(ge=1, le=8192)]] = Field(min_length=1, max_length=6)
     stem: Literal["conv", "patch"] = "conv"

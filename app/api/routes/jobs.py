@@ -27,7 +27,8 @@ def create(body: JobIn, session: SessionDep, user: ResearcherUser):
     """Queue a job: 404 when what it names (dataset, checkpoints, episode) is not stored, 422
     when its values cannot go together: a train job's `net.blocks` as a list needs one count per
     stage of `net.channels`, `net.image_size` at least 2 to the number of stages (and even with
-    the patch stem); an analyze job's checkpoint must learn a Q and its step lie in the episode."""
+    the patch stem), and BC a dataset with no failure in it; an analyze job's checkpoint must
+    learn a Q and its step lie in the episode."""
     try:
         job = submit_job(session, body.kind, body.model_dump(exclude={"kind"}, exclude_none=True), user.id)
     except LookupError as error:
