@@ -14,12 +14,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 
 from vbt_core.data.flags import MOTION_FLAGS, quality_flags
 from vbt_core.protocols import COLLECTION_PROTOCOLS
-from vbt_core.protocols.perturbed import DEFECTS, SLACK, play
-from vbt_core.sim import ShirtGraspEnv, SimConfig
+from vbt_core.protocols.perturbed import DEFECTS, SLACK, play_many
+from vbt_core.sim import SimConfig
 
 PROTOCOLS_OF = {defect: ("success", "vbt") if defect == "slip" else tuple(COLLECTION_PROTOCOLS) for defect in DEFECTS}
 
@@ -33,40 +34,42 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--clean", type=int, default=50)
     parser.add_argument("--perturbed", type=int, default=10)
+    parser.add_argument("--workers", type=int, default=os.cpu_count(), help="processes playing episodes")
     args = parser.parse_args()
-    env = ShirtGraspEnv(SimConfig())
     start = time.perf_counter()
+    clean = [(protocol, seed, None) for protocol in COLLECTION_PROTOCOLS for seed in range(args.clean)]
+    perturbed = [(protocol, seed, defect) for defect in DEFECTS for protocol in PROTOCOLS_OF[defect]
+                 for seed in range(1000, 1000 + args.perturbed)]
+    played = play_many(SimConfig(), clean + perturbed, args.workers)
     raised = {name: 0 for name in MOTION_FLAGS}
     true_positives = {name: 0 for name in MOTION_FLAGS}
     clean_raised = {protocol: {} for protocol in COLLECTION_PROTOCOLS}
     unmatched = []
-    for protocol in COLLECTION_PROTOCOLS:
-        for seed in range(args.clean):
-            trace, _ = play(env, protocol, seed)
-            for flag in quality_flags(trace):
-                if flag.name in raised:
-                    raised[flag.name] += 1
-                    unmatched.append(f"{protocol} {seed} clean: {flag.name} {flag.start}-{flag.end}")
-                    clean_raised[protocol][flag.name] = clean_raised[protocol].get(flag.name, 0) + 1
+    for (protocol, seed, _), (trace, _) in zip(clean, played):
+        for flag in quality_flags(trace):
+            if flag.name in raised:
+                raised[flag.name] += 1
+                unmatched.append(f"{protocol} {seed} clean: {flag.name} {flag.start}-{flag.end}")
+                clean_raised[protocol][flag.name] = clean_raised[protocol].get(flag.name, 0) + 1
+    injections = {defect: 0 for defect in DEFECTS}
+    found = {defect: 0 for defect in DEFECTS}
+    for (protocol, seed, defect), (trace, injected) in zip(perturbed, played[len(clean):]):
+        if injected is None:
+            continue  # the episode ended before the defect was due (a slip needs a lift)
+        injections[defect] += 1
+        flags = [f for f in quality_flags(trace) if f.name in raised]
+        hits = [f for f in flags if finds(f, defect, injected)]
+        found[defect] += bool(hits)
+        true_positives[defect] += len(hits)
+        for flag in flags:
+            raised[flag.name] += 1
+            if flag not in hits:
+                unmatched.append(f"{protocol} {seed} {defect}: {flag.name} {flag.start}-{flag.end}")
     recall = {}
     for defect in DEFECTS:
-        found = played = 0
-        for protocol in PROTOCOLS_OF[defect]:
-            for seed in range(1000, 1000 + args.perturbed):
-                trace, injected = play(env, protocol, seed, defect)
-                if injected is None:
-                    continue  # the episode ended before the defect was due (a slip needs a lift)
-                played += 1
-                flags = [f for f in quality_flags(trace) if f.name in raised]
-                hits = [f for f in flags if finds(f, defect, injected)]
-                found += bool(hits)
-                true_positives[defect] += len(hits)
-                for flag in flags:
-                    raised[flag.name] += 1
-                    if flag not in hits:
-                        unmatched.append(f"{protocol} {seed} {defect}: {flag.name} {flag.start}-{flag.end}")
-        assert played >= args.perturbed, f"{defect}: injected in only {played} episodes"
-        recall[defect] = {"injected": played, "found": found, "recall": round(found / played, 3)}
+        assert injections[defect] >= args.perturbed, f"{defect}: injected in only {injections[defect]} episodes"
+        recall[defect] = {"injected": injections[defect], "found": found[defect],
+                          "recall": round(found[defect] / injections[defect], 3)}
     precision = {name: {"raised": raised[name], "found_a_defect": true_positives[name],
                         "precision": round(true_positives[name] / raised[name], 3) if raised[name] else None}
                  for name in MOTION_FLAGS}

@@ -17,14 +17,16 @@ Defects, each injected once after `after` clean steps (slip: at the first lift p
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import multiprocessing
+from collections.abc import Iterable, Iterator
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
 from vbt_core.data.flags import Trace
 from vbt_core.protocols.runner import EpisodeRunner, PastStep
 from vbt_core.protocols.scripted import ScriptedOperator
-from vbt_core.sim import Action, ShirtGraspEnv
+from vbt_core.sim import Action, ShirtGraspEnv, SimConfig
 
 DEFECTS = ("idle", "jitter", "chatter", "edge_stall", "slip")
 SLACK = 3  # steps a flag may reach past its injection: the clean pause before it, a toggle after
@@ -104,3 +106,24 @@ def play(env: ShirtGraspEnv, protocol: str, seed: int, defect: str | None = None
     steps = [PastStep(r.action, r.observation["ee_pos"], r.info) for r in kept.steps]
     return (Trace.from_steps(protocol, kept.first["ee_pos"], steps, result.success, operator_success=result.success),
             getattr(operator, "injected", None))
+
+
+def play_many(config: SimConfig, plays: Iterable[tuple[str, int, str | None]], workers: int) -> list:
+    """`play` for each (protocol, seed, defect), in order, spread over `workers` processes (each
+    its own simulator of `config`; spawned, as MuJoCo's rendering does not survive fork). A
+    play depends on its seed alone, so the results are those of one simulator playing them all."""
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+                             initializer=_open_simulator, initargs=(config.to_dict(),)) as pool:
+        return list(pool.map(_play, plays))
+
+
+_simulator: ShirtGraspEnv | None = None  # a play_many worker's own
+
+
+def _open_simulator(config: dict) -> None:
+    global _simulator
+    _simulator = ShirtGraspEnv(SimConfig.from_dict(config))
+
+
+def _play(args: tuple[str, int, str | None]) -> tuple[Trace, tuple[int, int] | None]:
+    return play(_simulator, *args)

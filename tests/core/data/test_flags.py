@@ -7,14 +7,15 @@ import pytest
 
 from vbt_core.data.flags import MOTION_FLAGS, Trace, episode_flags, quality_flags
 from vbt_core.protocols import COLLECTION_PROTOCOLS
-from vbt_core.protocols.perturbed import DEFECTS, SLACK, PerturbingOperator, play
+from vbt_core.protocols.perturbed import DEFECTS, SLACK, PerturbingOperator, play, play_many
 from vbt_core.sim import ShirtGraspEnv, SimConfig
 
+CONFIG = SimConfig(image_height=32, image_width=32)
 
 
 @pytest.fixture(scope="module")
 def env():
-    env = ShirtGraspEnv(SimConfig(image_height=32, image_width=32))
+    env = ShirtGraspEnv(CONFIG)
     yield env
     env.close()
 
@@ -35,8 +36,9 @@ def test_each_flag_finds_its_defect_at_the_steps_it_was_injected(env, protocol, 
 
 
 @pytest.mark.parametrize("protocol", COLLECTION_PROTOCOLS)
-def test_fifty_clean_scripted_plays_raise_no_motion_flag(env, protocol):
-    raised = {seed: motion(play(env, protocol, seed)[0]) for seed in range(50)}
+def test_fifty_clean_scripted_plays_raise_no_motion_flag(protocol):
+    plays = play_many(CONFIG, [(protocol, seed, None) for seed in range(50)], workers=2)
+    raised = {seed: motion(trace) for seed, (trace, _) in enumerate(plays)}
     assert {seed: flags for seed, flags in raised.items() if flags} == {}
 
 
