@@ -34,11 +34,18 @@ def open_cockpit(new_page, live_server, token, log_in=True):
     page.goto(live_server.cockpit)
     token_box = page.locator("xpath=//*[normalize-space(text())='Token']/following::input[1]")
     token_box.wait_for()
-    token_box.fill(token)
-    page.wait_for_timeout(300)
+    type_into(page, token_box, token)
     if log_in:
         page.get_by_role("button", name="Log in").click()
     return page
+
+
+def type_into(page, box, value):
+    """Fill a viser input and let its value leave before the next control: viser sends GUI
+    messages at most every 50 ms, keeping only the latest of those waiting, so a click at once
+    after could take the value's place (the field then changed on the page but not the server)."""
+    box.fill(value)
+    page.wait_for_timeout(300)
 
 
 def rows(live_server, sql, *args):
@@ -77,8 +84,10 @@ def start_recording(new_page, live_server, operator, scene=0):
     walks below might not miss or might not grasp) and presses Start: (page, id of the
     episode being recorded)."""
     page = open_cockpit(new_page, live_server, live_server.add_user(operator, "operator"))
-    page.get_by_text("Logged in as").wait_for()
-    field(page, "Seed").fill(str(scene))
+    # The login's own scene shown: the controls are all built and the camera images at their
+    # size, so no later layout shift moves a button from under the click.
+    page.get_by_text("Pick a protocol and press Start.").wait_for()
+    type_into(page, field(page, "Seed"), str(scene))
     page.get_by_role("button", name="New scene").click()
     page.get_by_text(f"New scene {scene}.").wait_for()
     page.get_by_role("button", name="Start").click()
@@ -231,7 +240,7 @@ def test_every_control_does_what_it_says(pages, live_server):
     page.get_by_role("button", name="Discard").click()
     wait_for(lambda: rows(live_server, "SELECT status FROM episodes WHERE id = ?", first)[0][0] == "discarded")
 
-    field(page, "Seed").fill("1")
+    type_into(page, field(page, "Seed"), "1")
     page.get_by_role("button", name="New scene").click()
     page.get_by_text("New scene 1.").wait_for()
     page.get_by_role("button", name="Start").click()
