@@ -23,8 +23,8 @@ serve: $(STAMP)
 # tests/app, where every query, lock and migration runs (tests/core has no store; the pages of
 # tests/browser call the same API). With the pages the pass took 1,931 s on 2026-12-18's slow
 # machine; without them 678 s on 2026-12-19, CI 42 minutes in all.
-# Both passes share one JAX compilation cache, so a network's updates compiled once (in any
-# process: tests, workers, the CLI) are loaded after: the training tests took 255 s against 366.
+# Both passes share one JAX compilation cache, so what one process compiled (the tests, a
+# worker, a CLI run) the next loads (docs/testing.md).
 test: $(STAMP)
 	@export JAX_COMPILATION_CACHE_DIR="$$(mktemp -d)" JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=0.1; \
 	$(BIN)/pytest -q && if [ -n "$$VBT_TEST_POSTGRES_URL" ]; then VBT_TEST_STORE=postgresql $(BIN)/pytest -q tests/app; fi; \

@@ -108,7 +108,8 @@ def play(env: ShirtGraspEnv, protocol: str, seed: int, defect: str | None = None
             getattr(operator, "injected", None))
 
 
-def play_many(config: SimConfig, plays: Iterable[tuple[str, int, str | None]], workers: int) -> list:
+def play_many(config: SimConfig, plays: Iterable[tuple[str, int, str | None]],
+              workers: int) -> list[tuple[Trace, tuple[int, int] | None]]:
     """`play` for each (protocol, seed, defect), in order, spread over `workers` processes (each
     its own simulator of `config`; spawned, as MuJoCo's rendering does not survive fork). A
     play depends on its seed alone, so the results are those of one simulator playing them all."""
