@@ -5,7 +5,8 @@
 2. Simulated labelers, each vote wrong with probability `--error` (independently): three of
    them vote, through the product's queue in random order, on a random `--labelled` share of
    the episodes.
-3. The `success` job, run by the worker's loop, trains on those majorities. Printed: its
+3. The `success` job, run by the worker's loop, trains on those majorities (twice: the second
+   fit without the majorities the first contradicts confidently, `left_out`). Printed: its
    out-of-fold accuracy against the simulator's truth and against the majority.
 4. Wrong majorities surfaced: of the decided episodes whose majority contradicts the
    simulator, the share among the first k model_vs_label flags, most confident first (k: the
@@ -173,7 +174,7 @@ def main() -> None:
                      "accuracy_vs_majority": metrics["accuracy_vs_majority"],
                      "majority_vs_simulator": metrics["majority_vs_simulator"], "n": metrics["simulator_compared"]},
         "model_on_pool": {"accuracy_vs_simulator": round(float(curves["random"][0]), 4)},
-        "wrong_majorities": len(wrong), "flags": len(flagged),
+        "wrong_majorities": len(wrong), "left_out": metrics["left_out"], "flags": len(flagged),
         "wrong_majorities_in_first_k_flags": {str(k): v for k, v in surfaced.items()},
         "votes_to_match_random_order": needed,
         "correct_share_at_each_tenth_of_the_votes": {

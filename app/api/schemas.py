@@ -443,6 +443,9 @@ class SuccessModelOut(BaseModel):
     calibration_vs_simulator: list[CalibrationBin]
     predicted: int = Field(description="undecided episodes given a prediction (the queue orders by it)")
     confident_disagreements: int = Field(description="decided episodes flagged model_vs_label")
+    left_out: int | None = Field(None, description="decided episodes whose majority the job's first fit contradicted "
+                                                   "this confidently: its final models did not train on them "
+                                                   "(null: a model trained before pruning)")
     confident: float = Field(description="a prediction this sure of the other outcome raises model_vs_label")
 
 

@@ -71,6 +71,7 @@ def train_success_model(sessions: sessionmaker[Session], store: ArtifactStore, j
     p_others = predict(fit.params, other_frames, config) if others else np.zeros(0)
     simulator = np.array([np.nan if verdicts[i] is None else float(verdicts[i]) for i in ids])
     metrics = {**held_out_metrics(fit.out_of_fold, majority, simulator), "predicted": len(others),
+               "left_out": int(fit.left_out.sum()),
                "seconds": round(time.monotonic() - started, 1), "config": config.to_dict()}
 
     key = f"success-models/job-{job.id}.msgpack"

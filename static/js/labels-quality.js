@@ -72,6 +72,8 @@ function showModel({ model, uncertainty_first: first }) {
   $("model-vs-simulator").textContent = `${share(model.accuracy_vs_simulator)} of ${model.simulator_compared}`;
   $("model-majority").textContent = share(model.majority_vs_simulator);
   $("model-flags").textContent = `${model.confident_disagreements} episode(s), on the review page`;
+  $("model-left-out").textContent = model.left_out === null ? "none (trained before pruning)"
+    : `${model.left_out} episode(s)`;
   calibrationPlot(model);
 }
 

@@ -37,6 +37,8 @@ def test_researcher_trains_the_model_and_admin_reopens_a_majority_it_doubts(brow
     page.get_by_text("48 (24 success)").wait_for()
     accuracy = float(page.text_content("#model-vs-simulator").split("%")[0])
     assert accuracy >= 90 and "of 48" in page.text_content("#model-vs-simulator")
+    left_out = int(page.text_content("#model-left-out").split()[0])  # the 2 wrong majorities at least
+    assert left_out >= len(built["wrong"])
     points = page.locator("#calibration polyline").first.get_attribute("points").split()
     assert len(points) >= 2  # the line runs between bins
     page.close()

@@ -10,6 +10,11 @@ cannot be memorised into agreeing with itself). Each fold averages `members` mod
 different seeds, trained on mirrored samples as well: one model's held-out accuracy moved
 2-3 points with its seed (docs/measurements.md). Unlabelled episodes get every model's mean.
 
+With `prune` (confident learning), the folds are fitted twice: the second fit leaves out of
+training the majorities the first one contradicts with the confidence that flags them for
+review (vbt_core/data/flags.py), so a few wrong votes do not move many predictions. Every
+label is still predicted out of fold, the left-out ones included.
+
     fit = cross_fit({"wrist": (N, H, W, 3) uint8, ...}, labels, SuccessConfig())
     fit.out_of_fold        # (N,) P(success) of each labelled episode
     predict(fit.params, frames_of_others, fit.config)
@@ -29,6 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from vbt_core.data.flags import THRESHOLDS
 from vbt_core.learn.augment import augment
 from vbt_core.learn.config import AugmentConfig, NetConfig
 from vbt_core.learn.encoders import ObservationEncoder
@@ -49,6 +55,8 @@ class SuccessConfig:
     # Each training sample mirrored left-right at random, every camera alike: a mirrored
     # scene succeeds as the scene does (a policy's actions would not mirror with it).
     mirror: bool = True
+    # A second fit without the labels the first contradicts confidently (module docstring).
+    prune: bool = True
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -84,6 +92,7 @@ class SuccessFit:
     params: list  # members parameter trees per fold, fold by fold
     out_of_fold: np.ndarray  # (N,) P(success) of each labelled episode, from the fold that left it out
     fold: np.ndarray  # (N,) which fold each labelled episode was held out in
+    left_out: np.ndarray  # (N,) bool: labels the final models did not train on (prune)
 
 
 def _prepare(frames: dict[str, np.ndarray], size: int) -> dict[str, jax.Array]:
@@ -138,9 +147,24 @@ def _probabilities(params, prepared: dict[str, jax.Array], net: NetConfig) -> ja
     return jax.nn.sigmoid(SuccessClassifier(net).apply(params, prepared))
 
 
+def _fit_folds(prepared: dict[str, jax.Array], labels: np.ndarray, fold: np.ndarray, trusted: np.ndarray,
+               config: SuccessConfig) -> tuple[list, np.ndarray]:
+    """Each fold's `members` models, trained on the other folds' trusted labels; their mean
+    predicts the fold. Returns (params fold by fold, out-of-fold P(success))."""
+    out_of_fold, params = np.zeros(len(labels)), []
+    for k in range(config.folds):
+        train, held_out = (fold != k) & trusted, fold == k
+        training = {c: x[train] for c, x in prepared.items()}
+        members = [_train_one(training, labels[train], config, k, m) for m in range(config.members)]
+        params.extend(members)
+        held = {c: x[held_out] for c, x in prepared.items()}
+        out_of_fold[held_out] = np.mean([np.asarray(_probabilities(p, held, config.net)) for p in members], axis=0)
+    return params, out_of_fold
+
+
 def cross_fit(frames: dict[str, np.ndarray], labels: np.ndarray, config: SuccessConfig) -> SuccessFit:
-    """Train `members` models per fold on the other folds' labels; every label is predicted
-    out of fold, by the mean of its fold's models."""
+    """Train `members` models per fold on the other folds' labels (with `prune`, twice: the
+    second time without those the first contradicts); every label is predicted out of fold."""
     labels = np.asarray(labels, bool)
     n = len(labels)
     if n < 2 * config.folds or labels.all() or not labels.any():
@@ -148,14 +172,15 @@ def cross_fit(frames: dict[str, np.ndarray], labels: np.ndarray, config: Success
                          f"failures, got {n} ({int(labels.sum())} successes)")
     prepared = _prepare(frames, config.net.image_size)
     fold = np.random.default_rng(config.seed).permutation(n) % config.folds
-    out_of_fold, params = np.zeros(n), []
-    for k in range(config.folds):
-        train = fold != k
-        training, held_out = ({c: x[rows] for c, x in prepared.items()} for rows in (train, ~train))
-        members = [_train_one(training, labels[train], config, k, m) for m in range(config.members)]
-        params.extend(members)
-        out_of_fold[~train] = np.mean([np.asarray(_probabilities(p, held_out, config.net)) for p in members], axis=0)
-    return SuccessFit(config, params, out_of_fold, fold)
+    params, out_of_fold = _fit_folds(prepared, labels, fold, np.ones(n, bool), config)
+    left_out = np.zeros(n, bool)
+    if config.prune:
+        left_out = np.where(labels, 1 - out_of_fold, out_of_fold) >= THRESHOLDS.model_confident
+        if not left_out.any() or not all((fold != k)[~left_out].any() for k in range(config.folds)):
+            left_out[:] = False  # nothing to leave out, or a fold would have nothing left to learn from
+        else:
+            params, out_of_fold = _fit_folds(prepared, labels, fold, ~left_out, config)
+    return SuccessFit(config, params, out_of_fold, fold, left_out)
 
 
 def predict(params: list, frames: dict[str, np.ndarray], config: SuccessConfig, batch: int = 256) -> np.ndarray:

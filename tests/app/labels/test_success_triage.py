@@ -46,6 +46,7 @@ def test_the_job_registers_a_model_measured_out_of_fold(trained):
         assert metrics["majority_vs_simulator"] == pytest.approx(46 / 48)
         assert sum(b["n"] for b in metrics["calibration_vs_simulator"]) == 48
         assert job.metrics[-1]["confident_disagreements"] == metrics["confident_disagreements"]
+        assert 2 <= metrics["left_out"] <= 4  # the wrong majorities, left out of the final models' training
         p = predictions(session, built["undecided"])
         assert sum((p[e] > 0.5) == built["truth"][e] for e in built["undecided"]) >= 10
         # a dataset's "triaged" labels: the majority where decided (wrong ones too), else the model's

@@ -1,6 +1,7 @@
 """The success classifier learns what the final frames show, measured out of fold by the
 mean of each fold's models; labels that images do not explain give chance accuracy; a saved
-model predicts what it did; mirroring flips a sample's cameras together."""
+model predicts what it did; mirroring flips a sample's cameras together; wrong labels the
+first fit is sure of are left out of the final models' training."""
 
 import dataclasses
 
@@ -47,6 +48,25 @@ def test_out_of_fold_accuracy_follows_what_the_frames_show():
     p = predict(params, more, config)
     assert np.allclose(p, predict(fit.params, more, CONFIG), atol=1e-6)
     assert ((p > 0.5) == more_labels).mean() >= 0.9
+
+
+def test_labels_the_first_fit_confidently_contradicts_are_left_out_of_training():
+    images, truth = frames(96, 0)
+    wrong = np.array([3, 17, 40, 71])
+    labels = truth.copy()
+    labels[wrong] = ~labels[wrong]
+    pruned, kept = (cross_fit(images, labels, dataclasses.replace(CONFIG, prune=p)) for p in (True, False))
+    assert set(np.flatnonzero(pruned.left_out)) == set(wrong.tolist())
+    assert not kept.left_out.any()
+    # the first fit is the unpruned one; the final models trained without the wrong labels
+    first = kept.out_of_fold
+    assert (np.where(labels, 1 - first, first)[wrong] >= 0.9).all()
+    assert not any(np.allclose(a["params"]["Dense_0"]["kernel"], b["params"]["Dense_0"]["kernel"])
+                   for a, b in zip(pruned.params, kept.params))
+    assert ((pruned.out_of_fold[wrong] > 0.5) == truth[wrong]).all()  # still predicted, out of fold
+    clean = cross_fit(images, truth, CONFIG)  # nothing contradicted: one fit, as without pruning
+    assert not clean.left_out.any()
+    assert np.array_equal(clean.out_of_fold, cross_fit(images, truth, dataclasses.replace(CONFIG, prune=False)).out_of_fold)
 
 
 def test_bad_labels_and_configs_are_refused():
