@@ -21,10 +21,8 @@ serve: $(STAMP)
 # The whole suite on SQLite; then, where VBT_TEST_POSTGRES_URL names a throwaway server
 # (scripts/test-postgres.sh, as .ci/run starts it), the store's tests once more on PostgreSQL:
 # tests/app, where every query, lock and migration runs (tests/core has no store; the pages of
-# tests/browser call the same API). With the pages the pass took 1,931 s on 2026-12-18's slow
-# machine; without them 678 s on 2026-12-19, CI 42 minutes in all.
-# Both passes share one JAX compilation cache, so what one process compiled (the tests, a
-# worker, a CLI run) the next loads (docs/testing.md).
+# tests/browser call the same API). Both passes share one JAX compilation cache, so what one
+# process compiled (the tests, a worker, a CLI run) the next loads. Times: docs/testing.md.
 test: $(STAMP)
 	@export JAX_COMPILATION_CACHE_DIR="$$(mktemp -d)" JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=0.1; \
 	$(BIN)/pytest -q && if [ -n "$$VBT_TEST_POSTGRES_URL" ]; then VBT_TEST_STORE=postgresql $(BIN)/pytest -q tests/app; fi; \

@@ -65,6 +65,13 @@ class Thresholds:
 
 
 THRESHOLDS = Thresholds()
+
+
+def model_contradicts(p_success, majority):
+    """Whether the success model gives the outcome other than `majority` a probability of
+    THRESHOLDS.model_confident or more (scalars or arrays): the model_vs_label rule, which the
+    success model's second fit also leaves out of training."""
+    return np.where(majority, 1 - np.asarray(p_success), p_success) >= THRESHOLDS.model_confident
 # Protocols with a goal to end on: a play episode has none, so running to the step limit is
 # how it may end.
 GOAL_PROTOCOLS = ("success", "vbt", "coverage", "evaluation")
@@ -238,7 +245,7 @@ def episode_flags(trace: Trace) -> list[Flag]:
         found.append(Flag("label_vs_sim", last, last, f"the labelers' majority says {'success' if trace.majority else 'failure'}, "
                                                       f"the simulator {'success' if trace.success else 'failure'}"))
     p = trace.predicted_success
-    if trace.majority is not None and p is not None and (1 - p if trace.majority else p) >= THRESHOLDS.model_confident:
+    if trace.majority is not None and p is not None and model_contradicts(p, trace.majority):
         found.append(Flag("model_vs_label", last, last, f"the labelers' majority says {'success' if trace.majority else 'failure'}, "
                                                         f"the success model P(success) = {p:.2f}"))
     return found

@@ -34,7 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from vbt_core.data.flags import THRESHOLDS
+from vbt_core.data.flags import model_contradicts
 from vbt_core.learn.augment import augment
 from vbt_core.learn.config import AugmentConfig, NetConfig
 from vbt_core.learn.encoders import ObservationEncoder
@@ -174,12 +174,11 @@ def cross_fit(frames: dict[str, np.ndarray], labels: np.ndarray, config: Success
     fold = np.random.default_rng(config.seed).permutation(n) % config.folds
     params, out_of_fold = _fit_folds(prepared, labels, fold, np.ones(n, bool), config)
     left_out = np.zeros(n, bool)
-    if config.prune:
-        left_out = np.where(labels, 1 - out_of_fold, out_of_fold) >= THRESHOLDS.model_confident
-        if not left_out.any() or not all((fold != k)[~left_out].any() for k in range(config.folds)):
-            left_out[:] = False  # nothing to leave out, or a fold would have nothing left to learn from
-        else:
-            params, out_of_fold = _fit_folds(prepared, labels, fold, ~left_out, config)
+    doubted = model_contradicts(out_of_fold, labels) if config.prune else left_out
+    # Fit again only if there is something to leave out and every fold keeps labels to learn from.
+    if doubted.any() and all((fold != k)[~doubted].any() for k in range(config.folds)):
+        left_out = doubted
+        params, out_of_fold = _fit_folds(prepared, labels, fold, ~left_out, config)
     return SuccessFit(config, params, out_of_fold, fold, left_out)
 
 
